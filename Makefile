@@ -1,0 +1,32 @@
+# isofin-fx: set-up and the two everyday commands.  `make demo` runs the main job, `make test` the test suite;
+# both run `make setup` first, which is idempotent (a stamp file records a finished set-up).
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.isofin-setup-done
+OUT    ?= out/network_biaxial
+
+.PHONY: setup demo test bench study clean
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml Makefile
+	@if ! /usr/bin/python3 -c "import dolfinx, numba, scipy, pytest" 2>/dev/null; then \
+	  echo "[setup] installing Debian packages (dolfinx, numba, scipy, pytest, offscreen GL)"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+	    python3-dolfinx-real python3-numba python3-scipy python3-pytest python3-venv \
+	    xvfb libgl1 libosmesa6 libegl1 openmpi-bin > /dev/null; fi
+	@test -x $(PY) || /usr/bin/python3 -m venv --system-site-packages $(VENV)
+	@/usr/bin/python3 -c "import numpy; print('numpy==' + numpy.__version__)" > $(VENV)/constraints.txt
+	$(PY) -m pip install -q -c $(VENV)/constraints.txt -e '.[plot,test]'
+	@touch $(STAMP)
+
+demo: setup
+	$(PY) demos/demo_network_biaxial.py --out $(OUT)
+
+test: setup
+	$(PY) -m pytest -q -x -p no:cacheprovider
+
+bench: setup
+	$(PY) -m pytest -q tests/benchmarks --benchmark-enable --benchmark-json=out/benchmarks.json -o addopts=""
+
+clean:
+	rm -rf $(VENV) out

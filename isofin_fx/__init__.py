@@ -1,0 +1,1 @@
+"""isofin-fx: geometrically exact isogeometric beam networks on dolfinx/PETSc."""

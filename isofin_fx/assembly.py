@@ -1,0 +1,288 @@
+"""Node/DOF layout, PETSc BAIJ matrices and ghosted vectors, element insertion, Dirichlet rows.
+
+Numbering.  *Global* node indices are the caller's (the model's node table, 0 .. n_nodes_global-1).  *Local*
+node indices number this rank's owned nodes first, then its ghosts; the DOFs of local node ``i`` are
+``i*bs + c`` for component ``c`` (node-major, matching PETSc's blocked layout).  Element arrays follow the same
+order: element DOF ``a*bs + c`` is component ``c`` of the element's node ``a``.
+
+Parallel layout (serial runs are its one-rank case).  Every rank holds the full, global connectivity and
+derives the same layout from it without communication:
+
+* the elements of each cell group are split into ``comm.size`` contiguous chunks; rank ``r`` takes chunk ``r``
+  of every group;
+* a node is owned by the rank of its *anchor* element: the first element (group order, then element order)
+  containing it; nodes no element uses belong to rank 0;
+* owned nodes are numbered contiguously per rank (rank 0 first, by increasing global index within a rank),
+  which is the IndexMap's (and PETSc's) numbering; with one rank it is the identity;
+* ghosts are the nodes of a rank's elements that it does not own, sorted by global index.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+from petsc4py import PETSc
+
+from . import _dolfinx
+
+
+@dataclass
+class DofLayout:
+    """Nodes and DOFs of one topology on one rank.
+
+    comm: the communicator; bs: DOFs per node; n_nodes_global: number of global nodes;
+    imap: dolfinx IndexMap over nodes (owned then ghosts);
+    cells: per cell group, (n_el_k_local, nen_k) int32 local node indices of this rank's elements;
+    element_ranges: per cell group, (first, stop) of the global element ids this rank holds;
+    local_to_global: (n_owned + n_ghosts,) int64 global node index of each local node;
+    global_to_local: (n_nodes_global,) int32 local index of each global node, -1 where not on this rank;
+    n_owned: number of owned nodes;
+    owner: (n_nodes_global,) int32 owning rank of every node;
+    petsc_index: (n_nodes_global,) int64 IndexMap (PETSc) index of every node;
+    sparsity: the assembled dolfinx SparsityPattern, built by the first ``create_matrix`` and reused.
+    """
+
+    comm: object
+    bs: int
+    n_nodes_global: int
+    imap: object
+    cells: list
+    element_ranges: list
+    local_to_global: np.ndarray
+    global_to_local: np.ndarray
+    n_owned: int
+    owner: np.ndarray
+    petsc_index: np.ndarray
+    sparsity: object = field(default=None, repr=False)
+
+    @property
+    def n_local(self) -> int:
+        """Owned plus ghost nodes."""
+        return len(self.local_to_global)
+
+    @property
+    def n_ghosts(self) -> int:
+        return self.n_local - self.n_owned
+
+
+def _check_cells(cells, n_nodes: int, what: str) -> np.ndarray:
+    cells = np.asarray(cells)
+    if cells.ndim != 2 or cells.shape[1] < 1:
+        raise ValueError(f"{what}: expected a 2D array (n_el, nen), got shape {cells.shape}")
+    if cells.size and not np.issubdtype(cells.dtype, np.integer):
+        raise ValueError(f"{what}: node indices must be integers, got dtype {cells.dtype}")
+    if cells.size and (cells.min() < 0 or cells.max() >= n_nodes):
+        raise ValueError(f"{what}: node indices must lie in [0, {n_nodes}), got [{cells.min()}, {cells.max()}]")
+    return cells.astype(np.int64, copy=False)
+
+
+def _check_groups(n_nodes_global, cell_groups) -> list:
+    if int(n_nodes_global) != n_nodes_global or n_nodes_global < 1:
+        raise ValueError(f"n_nodes_global must be a positive integer, got {n_nodes_global!r}")
+    if isinstance(cell_groups, np.ndarray) and cell_groups.ndim == 2:
+        raise ValueError("cell_groups must be a list of (n_el, nen) arrays, got a single array")
+    return [_check_cells(g, int(n_nodes_global), f"cell_groups[{k}]") for k, g in enumerate(cell_groups)]
+
+
+def node_owners(n_nodes_global: int, cell_groups, size: int):
+    """Element chunks and node owners for ``size`` ranks (the rules of the module docstring).
+
+    Returns (bounds, owner): bounds[k] is the (size+1,) array of element offsets of group k (rank r holds
+    elements bounds[k][r]:bounds[k][r+1]); owner is the (n_nodes_global,) int32 owning rank of every node.
+    """
+    groups = _check_groups(n_nodes_global, cell_groups)
+    bounds, flat, flat_rank = [], [], []
+    for g in groups:
+        b = np.arange(size + 1) * len(g) // size
+        bounds.append(b)
+        flat.append(g.ravel())
+        flat_rank.append(np.repeat(np.searchsorted(b, np.arange(len(g)), side="right") - 1, g.shape[1]))
+    owner = np.zeros(int(n_nodes_global), dtype=np.int32)
+    if groups:
+        flat_rank = np.concatenate(flat_rank)
+        used, first = np.unique(np.concatenate(flat), return_index=True)   # first occurrence = anchor element
+        owner[used] = flat_rank[first]
+    return bounds, owner
+
+
+def create_layout(comm, n_nodes_global: int, bs: int, cell_groups) -> DofLayout:
+    """Layout of ``n_nodes_global`` nodes with ``bs`` DOFs each, coupled by the elements of ``cell_groups``.
+
+    cell_groups: list of (n_el_k, nen_k) integer arrays of GLOBAL node indices, the same on every rank (groups
+    may have different nen).  See the module docstring for the ownership rules.
+    """
+    if int(bs) != bs or bs < 1:
+        raise ValueError(f"bs (DOFs per node) must be a positive integer, got {bs!r}")
+    groups = _check_groups(n_nodes_global, cell_groups)
+    bs, n, size, rank = int(bs), int(n_nodes_global), comm.size, comm.rank
+    bounds, owner = node_owners(n, groups, size)
+    ranges = [(int(b[rank]), int(b[rank + 1])) for b in bounds]
+
+    petsc_to_global = np.argsort(owner, kind="stable")
+    petsc_index = np.empty(n, dtype=np.int64)
+    petsc_index[petsc_to_global] = np.arange(n)
+    counts = np.bincount(owner, minlength=size)
+    start = int(counts[:rank].sum())
+    owned = petsc_to_global[start:start + counts[rank]]
+
+    mine = [g[lo:hi] for g, (lo, hi) in zip(groups, ranges)]
+    touched = np.unique(np.concatenate([c.ravel() for c in mine])) if mine else np.zeros(0, np.int64)
+    ghosts = touched[owner[touched] != rank]
+    local_to_global = np.concatenate([owned, ghosts]).astype(np.int64)
+    global_to_local = np.full(n, -1, dtype=np.int32)
+    global_to_local[local_to_global] = np.arange(len(local_to_global), dtype=np.int32)
+
+    imap = _dolfinx.index_map(comm, len(owned), petsc_index[ghosts], owner[ghosts])
+    cells = [np.ascontiguousarray(global_to_local[c], dtype=np.int32) for c in mine]
+    return DofLayout(comm=comm, bs=bs, n_nodes_global=n, imap=imap, cells=cells, element_ranges=ranges,
+                     local_to_global=local_to_global, global_to_local=global_to_local, n_owned=len(owned),
+                     owner=owner, petsc_index=petsc_index)
+
+
+def local_dofs(layout: DofLayout, nodes, components=None) -> np.ndarray:
+    """Local DOF indices of the given GLOBAL nodes that are on this rank (owned or ghost).
+
+    nodes: (k,) global node indices; components: DOF components (default: all bs).  Returns a sorted int32
+    array of ``local_node*bs + component``; nodes not on this rank are skipped.
+    """
+    nodes = np.asarray(nodes, dtype=np.int64).ravel()
+    if nodes.size and (nodes.min() < 0 or nodes.max() >= layout.n_nodes_global):
+        raise ValueError(f"nodes must lie in [0, {layout.n_nodes_global})")
+    comps = np.arange(layout.bs) if components is None else np.asarray(components, dtype=np.int64).ravel()
+    if comps.size and (comps.min() < 0 or comps.max() >= layout.bs):
+        raise ValueError(f"components must lie in [0, {layout.bs}), got {comps.tolist()}")
+    loc = layout.global_to_local[nodes]
+    loc = loc[loc >= 0].astype(np.int64)
+    return np.unique(loc[:, None] * layout.bs + comps[None, :]).astype(np.int32)
+
+
+def create_matrix(layout: DofLayout) -> PETSc.Mat:
+    """BAIJ matrix (block size bs) with the node couplings of all cell groups, zero-filled.
+
+    The dolfinx SparsityPattern is built on the first call and kept in ``layout.sparsity``; further matrices
+    of the same topology reuse it (or reuse one matrix with ``A.zeroEntries()``).
+    """
+    if layout.sparsity is None:
+        layout.sparsity = _dolfinx.sparsity_pattern(layout.comm, layout.imap, layout.bs, layout.cells,
+                                                    np.arange(layout.n_owned, dtype=np.int32))
+    return _dolfinx.create_matrix(layout.comm, layout.sparsity)
+
+
+def create_vector(layout: DofLayout) -> PETSc.Vec:
+    """Ghosted vector: ``n_owned*bs`` owned entries, local form of ``n_local*bs`` entries, zero-filled."""
+    return _dolfinx.create_vector(layout.imap, layout.bs)
+
+
+def _check_element_arrays(cells_local, values, bs: int, n_local: int, ndim: int, what: str):
+    cells = np.asarray(cells_local)
+    if cells.ndim != 2:
+        raise ValueError(f"cells_local: expected (n_el, nen), got shape {cells.shape}")
+    if cells.size and (cells.min() < 0 or cells.max() >= n_local):
+        raise ValueError(f"cells_local: local node indices must lie in [0, {n_local})")
+    n_el, nen = cells.shape
+    shape = (n_el,) + (bs * nen,) * ndim
+    if np.shape(values) != shape:
+        raise ValueError(f"{what}: expected shape {shape} for {n_el} elements of {nen} nodes with bs={bs}, "
+                         f"got {np.shape(values)}")
+    return (np.ascontiguousarray(cells, dtype=PETSc.IntType),
+            np.ascontiguousarray(values, dtype=PETSc.ScalarType))
+
+
+def add_element_matrices(A: PETSc.Mat, cells_local, Ke) -> None:
+    """Add element matrices into A (ADD_VALUES); call ``finish_matrix(A)`` once after the last group.
+
+    cells_local: (n_el, nen) int32 local node indices; Ke: (n_el, bs*nen, bs*nen) float64, rows and columns
+    ordered node-major (element DOF a*bs + c).  Ghost rows are sent to their owners at ``finish_matrix``.
+    One petsc4py call (MatSetValuesBlockedLocal per element in Cython); a numba loop calling the same PETSc
+    function through ctypes measured the same speed (~0.11 s per 100k elements of 24x24).
+    """
+    bs = A.getBlockSize()
+    n_local = A.getLGMap()[0].getSize() // bs
+    cells, Ke = _check_element_arrays(cells_local, Ke, bs, n_local, 2, "Ke")
+    if len(cells):
+        A.setValuesBlockedLocalRCV(cells, cells, Ke, PETSc.InsertMode.ADD_VALUES)
+
+
+def finish_matrix(A: PETSc.Mat) -> None:
+    """Final assembly of A (communicates off-process rows)."""
+    A.assemble()
+
+
+@numba.njit(cache=True)
+def _scatter_add(out, cells, Fe, bs):
+    n_el, nen = cells.shape
+    for e in range(n_el):
+        for a in range(nen):
+            base = cells[e, a] * bs
+            for c in range(bs):
+                out[base + c] += Fe[e, a * bs + c]
+
+
+def add_element_vectors(b: PETSc.Vec, cells_local, Fe) -> None:
+    """Add element vectors into the local (owned + ghost) form of b; call ``finish_vector(b)`` afterwards.
+
+    cells_local: (n_el, nen) int32 local node indices; Fe: (n_el, bs*nen) float64, node-major.
+    """
+    bs = b.getBlockSize()
+    with b.localForm() as loc:
+        cells, Fe = _check_element_arrays(cells_local, Fe, bs, loc.getSize() // bs, 1, "Fe")
+        _scatter_add(loc.array, cells, Fe, bs)
+
+
+def finish_vector(b: PETSc.Vec) -> None:
+    """Sum ghost contributions into their owners, then copy the owners' values back into the ghosts."""
+    b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+    b.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+
+
+def apply_dirichlet(A: PETSc.Mat, b, dofs_local, values=None, diag: float = 1.0) -> None:
+    """Constrain DOFs symmetrically, in place, on an assembled A (and b, if given).
+
+    dofs_local: local DOF indices (``local_node*bs + c``, e.g. from ``local_dofs``); entries of ghost nodes
+    are ignored because the owning rank applies them (every rank passes the constrained DOFs it sees).
+    values: prescribed values at dofs_local (default zero, as for Newton increments).
+
+    With c the constrained and f the free DOFs, this does (PETSc ``MatZeroRowsColumns``):
+        b_f -= A_fc values,   A_cf = 0, A_fc = 0, A_cc = diag * I,   b_c = diag * values,
+    so A stays symmetric and the solution has x_c = values.  The sparsity pattern is kept (zeros stay stored).
+    """
+    n_rows = A.getLocalSize()[0]
+    dofs = np.asarray(dofs_local, dtype=np.int64).ravel()
+    if values is not None:
+        values = np.broadcast_to(np.asarray(values, dtype=np.float64), dofs.shape)
+    if dofs.size and dofs.min() < 0:
+        raise ValueError("dofs_local must be non-negative local DOF indices")
+    keep = dofs < n_rows
+    dofs = dofs[keep]
+    dofs, idx = np.unique(dofs, return_index=True)
+    dofs = dofs.astype(PETSc.IntType)
+    x = None
+    if values is not None and b is not None:
+        x = A.createVecRight()
+        x.array[dofs] = values[keep][idx]
+    A.zeroRowsColumnsLocal(dofs, diag, x, b)
+    if b is not None:
+        if x is None:
+            b.array[dofs] = 0.0
+        b.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+
+
+def to_global_array(layout: DofLayout, vec: PETSc.Vec) -> np.ndarray:
+    """(n_nodes_global*bs,) float64 copy of vec in GLOBAL node order (node-major), on every rank."""
+    bs = layout.bs
+    counts = np.bincount(layout.owner, minlength=layout.comm.size) * bs
+    gathered = np.empty(layout.n_nodes_global * bs)
+    layout.comm.Allgatherv(np.ascontiguousarray(vec.array_r[:layout.n_owned * bs]), [gathered, counts])
+    return gathered.reshape(-1, bs)[layout.petsc_index].ravel()
+
+
+def from_global_array(layout: DofLayout, array, vec: PETSc.Vec) -> None:
+    """Set vec (owned and ghost entries) from a GLOBAL-order array of shape (n_nodes_global*bs,) or
+    (n_nodes_global, bs) given on every rank; no communication."""
+    arr = np.asarray(array, dtype=np.float64)
+    if arr.size != layout.n_nodes_global * layout.bs:
+        raise ValueError(f"array: expected {layout.n_nodes_global * layout.bs} values "
+                         f"({layout.n_nodes_global} nodes x bs={layout.bs}), got shape {arr.shape}")
+    with vec.localForm() as loc:
+        loc.array[:] = arr.reshape(-1, layout.bs)[layout.local_to_global].ravel()

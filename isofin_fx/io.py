@@ -1,0 +1,243 @@
+"""Output: XDMF time series of sampled curves (dolfinx), CSV step tables, JSON summaries.
+
+XDMF layout: one linear interval mesh in 3D (the sampled polyline), then per ``write`` call one time step of
+every field: point fields as P1 functions (scalars, or 3-component vectors), cell fields as DG0 functions.
+dolfinx reorders points and cells; the fields are mapped through the mesh's input indices, so the values
+land on the points/segments the caller gave.  The file is closed after every step (reopened in append mode
+for the next one), so the XDMF and HDF5 files on disk are complete after each finished step.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+from mpi4py import MPI
+
+from . import _dolfinx
+
+
+def _ensure_parent(path) -> Path:
+    """Create the parent directory of path; OSError naming it if that is impossible or it is not writable."""
+    path = Path(path)
+    parent = path.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OSError(f"cannot create output directory {str(parent)!r} for {str(path)!r}: {err}") from err
+    if not os.access(parent, os.W_OK):
+        raise OSError(f"output directory {str(parent)!r} is not writable")
+    return path
+
+
+def _check_polyline(points, segments):
+    points = np.asarray(points, dtype=np.float64)
+    segments = np.asarray(segments)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise ValueError(f"points: expected shape (n, 3), got {points.shape}")
+    if not np.all(np.isfinite(points)):
+        raise ValueError("points: coordinates must be finite")
+    if segments.ndim != 2 or segments.shape[1] != 2 or len(segments) == 0:
+        raise ValueError(f"segments: expected shape (m, 2) with m >= 1, got {segments.shape}")
+    if not np.issubdtype(segments.dtype, np.integer):
+        raise ValueError(f"segments: point indices must be integers, got dtype {segments.dtype}")
+    if segments.min() < 0 or segments.max() >= len(points):
+        raise ValueError(f"segments: point indices must lie in [0, {len(points)})")
+    if np.any(segments[:, 0] == segments[:, 1]):
+        raise ValueError("segments: a segment joins a point to itself")
+    return points, segments.astype(np.int64)
+
+
+def _on_root(comm, check, *args, share=False):
+    """Run check(*args) on rank 0; an error there is raised on every rank.  Returns the result on rank 0 (on
+    every rank if share, by broadcast) and None elsewhere."""
+    result = None
+    if comm.rank == 0:
+        try:
+            result = ("ok", check(*args))
+        except ValueError as err:
+            result = ("error", str(err))
+    status = comm.bcast(None if result is None or result[0] == "ok" else result[1], root=0)
+    if status is not None:
+        raise ValueError(status)
+    if share:
+        return comm.bcast(result[1] if comm.rank == 0 else None, root=0)
+    return result[1] if comm.rank == 0 else None
+
+
+class XDMFSeries:
+    """XDMF time series on a polyline.
+
+    XDMFSeries(path, points (n, 3), segments (m, 2) int, comm): points and segments are given on rank 0 (other
+    ranks may pass empty arrays).  Points that no segment uses are not in the mesh.  The HDF5 data go to
+    ``path`` with suffix ``.h5``.
+    """
+
+    def __init__(self, path, points, segments, comm=MPI.COMM_WORLD):
+        self.comm = comm
+        self.path = _ensure_parent(path)
+        checked = _on_root(comm, _check_polyline, points, segments)
+        pts, segs = checked if comm.rank == 0 else (np.zeros((0, 3)), np.zeros((0, 2), dtype=np.int64))
+        self.n_points, self.n_cells = comm.bcast((len(pts), len(segs)), root=0)
+        self._mesh = _dolfinx.polyline_mesh(comm, pts, segs)
+        self._spaces = {}      # "scalar" | "vector" | "cell" -> (space, input index of each local dof)
+        self._functions = {}   # field name -> (kind, Function)
+        self._closed = False
+        f = _dolfinx.xdmf_open(comm, str(self.path), "w")
+        _dolfinx.xdmf_write_mesh(f, self._mesh)
+        f.close()
+
+    def _space(self, kind):
+        if kind not in self._spaces:
+            if kind == "cell":
+                V = _dolfinx.cell_space(self._mesh)
+                self._spaces[kind] = (V, _dolfinx.cell_dof_inputs(V))
+            else:
+                V = _dolfinx.point_space(self._mesh, 3 if kind == "vector" else 1)
+                self._spaces[kind] = (V, _dolfinx.point_dof_inputs(V))
+        return self._spaces[kind]
+
+    def _check_fields(self, point_fields, cell_fields):
+        fields = {}
+        for name, value in point_fields.items():
+            value = np.asarray(value, dtype=np.float64)
+            if value.shape == (self.n_points,):
+                fields[name] = ("scalar", value)
+            elif value.shape == (self.n_points, 3):
+                fields[name] = ("vector", value)
+            else:
+                raise ValueError(f"point field {name!r}: expected shape ({self.n_points},) or "
+                                 f"({self.n_points}, 3), got {value.shape}")
+        for name, value in cell_fields.items():
+            value = np.asarray(value, dtype=np.float64)
+            if name in fields:
+                raise ValueError(f"field name {name!r} is used for a point field and a cell field")
+            if value.shape != (self.n_cells,):
+                raise ValueError(f"cell field {name!r}: expected shape ({self.n_cells},), got {value.shape}")
+            fields[name] = ("cell", value)
+        for name, (kind, _) in fields.items():
+            if name in self._functions and self._functions[name][0] != kind:
+                raise ValueError(f"field {name!r} was written as a {self._functions[name][0]} field before, "
+                                 f"now given as a {kind} field")
+        return fields
+
+    def write(self, t: float, point_fields=None, cell_fields=None) -> None:
+        """Write one time step: point_fields {name: (n,) or (n, 3)}, cell_fields {name: (m,)} (rank 0's data)."""
+        if self._closed:
+            raise ValueError(f"XDMFSeries {str(self.path)!r} is closed")
+        fields = _on_root(self.comm, self._check_fields, point_fields or {}, cell_fields or {}, share=True)
+        f = _dolfinx.xdmf_open(self.comm, str(self.path), "a")
+        try:
+            for name, (kind, value) in fields.items():
+                V, inputs = self._space(kind)
+                if name not in self._functions:
+                    self._functions[name] = (kind, _dolfinx.function(V, name))
+                u = self._functions[name][1]
+                _dolfinx.function_values(u)[:] = value[inputs].ravel()
+                _dolfinx.xdmf_write_function(f, u, t)
+        finally:
+            f.close()
+
+    def close(self) -> None:
+        """Mark the series finished (every step is already on disk)."""
+        self._closed = True
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _format(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    if isinstance(value, (bool, np.bool_)):
+        return str(int(value))
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    return str(value)
+
+
+class StepTable:
+    """CSV table written one row at a time (a killed run keeps every appended row).
+
+    StepTable(path, columns) creates the file (and its directory) and writes the header; call on one rank.
+    """
+
+    def __init__(self, path, columns):
+        self.path = _ensure_parent(path)
+        self.columns = [str(c) for c in columns]
+        if not self.columns or len(set(self.columns)) != len(self.columns):
+            raise ValueError(f"StepTable {str(self.path)!r}: columns must be non-empty and unique, "
+                             f"got {self.columns}")
+        self._write("w", self.columns)
+
+    def _write(self, mode, cells):
+        try:
+            with open(self.path, mode, newline="") as f:
+                csv.writer(f).writerow(cells)
+        except OSError as err:
+            raise OSError(f"cannot write {str(self.path)!r}: {err}") from err
+
+    def append(self, row: dict) -> None:
+        """Append one row {column: value}; missing columns are left empty, unknown ones raise ValueError."""
+        unknown = set(row) - set(self.columns)
+        if unknown:
+            raise ValueError(f"StepTable {str(self.path)!r}: unknown columns {sorted(unknown)}")
+        self._write("a", [_format(row.get(c)) for c in self.columns])
+
+
+def _column(values):
+    for kind in (int, float):
+        try:
+            return np.array([kind(v) if v != "" else math.nan for v in values])
+        except ValueError:
+            continue
+    return np.array(values)
+
+
+def read_csv(path) -> dict:
+    """{column: array} of a CSV file with a header: int64 or float64 arrays where the column is numeric
+    (empty cells read as NaN), string arrays otherwise."""
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.reader(f))
+    except OSError as err:
+        raise OSError(f"cannot read {str(path)!r}: {err}") from err
+    if not rows:
+        raise ValueError(f"{str(path)!r} is empty (no header)")
+    header, body = rows[0], rows[1:]
+    return {name: _column([r[k] if k < len(r) else "" for r in body]) for k, name in enumerate(header)}
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def write_json(path, data) -> None:
+    """Write data (dicts, lists, numpy arrays and scalars, paths) as indented JSON, creating the directory."""
+    path = _ensure_parent(path)
+    try:
+        text = json.dumps(_jsonable(data), indent=2)
+    except TypeError as err:
+        raise ValueError(f"cannot write {str(path)!r} as JSON: {err}") from err
+    try:
+        path.write_text(text + "\n")
+    except OSError as err:
+        raise OSError(f"cannot write {str(path)!r}: {err}") from err

@@ -1,0 +1,252 @@
+"""Beam models: sections, materials, patches over a shared table of control points ("nodes").
+
+A :class:`Model` holds the reference control points of every patch in one node table, so that patches
+meeting at a joint or junction share the end node.  Each patch has a role (``"beam"``, ``"fibre"``,
+``"arc"`` or ``"strip"``), a section, a material and the energy terms it carries.  A node stores one twist
+θ about its own direction; a patch touching the node uses ψ = s θ with s = sign(t_patch · d_node)
+(sign-aware twist, formulation.md §5.7).
+
+:func:`element_groups` turns the model into the Gauss-point data of the kernels (Bézier extraction per
+patch, p + 1 Gauss–Legendre points per non-zero knot span, reference frames of formulation.md §1.3).
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import nurbs
+from .curves import Curve, evaluate
+
+ROLES = ("beam", "fibre", "arc", "strip")
+
+
+@dataclass(frozen=True)
+class Section:
+    """Cross-section constants: area A, second moments I2 (about A2), I3 (about A3), torsion constant J."""
+
+    A: float
+    I2: float
+    I3: float
+    J: float
+
+    def __post_init__(self):
+        for name in ("A", "I2", "I3", "J"):
+            v = getattr(self, name)
+            if not np.isfinite(v) or v <= 0:
+                raise ValueError(f"section constant {name} must be finite and > 0, got {v}")
+
+
+def circular_section(radius):
+    """Solid circle of radius r: A = π r², I2 = I3 = π r⁴/4, J = Ip = π r⁴/2."""
+    if not np.isfinite(radius) or radius <= 0:
+        raise ValueError(f"radius must be finite and > 0, got {radius}")
+    I = np.pi * radius**4 / 4
+    return Section(np.pi * radius**2, I, I, 2 * I)
+
+
+def rectangular_section(b, h, J=None):
+    """Rectangle b × h (b along A2); J defaults to the polar moment I2 + I3 (the isofin convention)."""
+    if min(b, h) <= 0 or not np.isfinite(b * h):
+        raise ValueError(f"rectangle sides must be finite and > 0, got {b} × {h}")
+    I2, I3 = b * h**3 / 12, h * b**3 / 12
+    return Section(b * h, I2, I3, I2 + I3 if J is None else J)
+
+
+@dataclass(frozen=True)
+class Material:
+    """Linear elastic material: Young's modulus E and Poisson ratio ν; G = E / (2 (1 + ν))."""
+
+    E: float
+    nu: float = 0.0
+
+    def __post_init__(self):
+        if not np.isfinite(self.E) or self.E <= 0:
+            raise ValueError(f"Young's modulus E must be finite and > 0, got {self.E}")
+        if not (-1.0 < self.nu < 0.5):
+            raise ValueError(f"Poisson ratio nu must lie in (-1, 0.5), got {self.nu}")
+
+    @property
+    def G(self):
+        return self.E / (2.0 * (1.0 + self.nu))
+
+
+@dataclass
+class Patch:
+    """One NURBS patch of the model; ``nodes[i]`` is the model node of control point i."""
+
+    curve: Curve
+    nodes: np.ndarray
+    section: Section
+    material: Material
+    role: str = "beam"
+    terms: tuple = (True, True, True)  # membrane, bending, torsion
+    factor: float = 1.0  # stiffness multiplier (100 for arcs and strips)
+    fibre: int = -1  # id of the network fibre a patch belongs to (-1: none)
+
+
+@dataclass
+class Model:
+    """Node table and patches.  Build it with :meth:`add_patch`, :meth:`add_strip` and :meth:`join`."""
+
+    X: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    directions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    patches: list = field(default_factory=list)
+
+    @property
+    def n_nodes(self):
+        return len(self.X)
+
+    def _new_nodes(self, points, dirs):
+        start = len(self.X)
+        self.X = np.vstack([self.X, points])
+        self.directions = np.vstack([self.directions, dirs])
+        return np.arange(start, start + len(points))
+
+    def add_patch(self, curve, section, material, role="beam", shared=None, terms=(True, True, True),
+                  factor=1.0, fibre=-1, tol=1e-9):
+        """Add a patch; control point i reuses node ``shared[i]`` where given, else gets a new node.
+
+        Returns the patch's node ids (n_cp,).
+        """
+        if role not in ROLES:
+            raise ValueError(f"unknown patch role {role!r}; expected one of {ROLES}")
+        if not isinstance(curve, Curve):
+            raise ValueError("curve must be an isofin_fx.curves.Curve")
+        shared = dict(shared or {})
+        n = curve.n_points
+        dirs = _control_point_tangents(curve)
+        nodes = np.full(n, -1, dtype=np.int64)
+        for i, node in shared.items():
+            if not (-n <= i < n):
+                raise ValueError(f"shared control point index {i} out of range for {n} control points")
+            if not (0 <= node < self.n_nodes):
+                raise ValueError(f"shared node {node} does not exist (model has {self.n_nodes} nodes)")
+            gap = np.linalg.norm(self.X[node] - curve.points[i])
+            scale = max(1.0, np.abs(curve.points).max())
+            if gap > tol * scale:
+                raise ValueError(f"control point {i} is {gap:.3e} away from shared node {node}")
+            nodes[i] = node
+        free = np.flatnonzero(nodes < 0)
+        nodes[free] = self._new_nodes(curve.points[free], dirs[free])
+        self.patches.append(Patch(curve, nodes, section, material, role, tuple(terms), factor, fibre))
+        return nodes
+
+    def add_strip(self, nodes3, section, material, factor=100.0):
+        """Bending strip over three existing nodes (C, A, M): one degree-2 element, bending term only."""
+        nodes3 = np.asarray(nodes3, dtype=np.int64)
+        if nodes3.shape != (3,) or nodes3.min() < 0 or nodes3.max() >= self.n_nodes:
+            raise ValueError(f"a strip needs 3 existing node ids, got {nodes3.tolist()}")
+        P = self.X[nodes3]
+        curve = Curve(2, np.array([0.0, 0, 0, 1, 1, 1]), P, np.ones(3))
+        self.patches.append(Patch(curve, nodes3, section, material, "strip", (False, True, False), factor))
+        return len(self.patches) - 1
+
+    def join(self, first, second, factor=100.0):
+        """Bending strip across the joint of patch ``first`` (its end) and patch ``second`` (its start).
+
+        The patches must share the joint node (pass ``shared={0: end_node}`` when adding ``second``).
+        """
+        a, b = self.patches[first], self.patches[second]
+        if a.nodes[-1] != b.nodes[0]:
+            raise ValueError(f"patches {first} and {second} do not share a joint node")
+        return self.add_strip([a.nodes[-2], a.nodes[-1], b.nodes[1]], a.section, a.material, factor)
+
+
+def _control_point_tangents(curve):
+    """Unit tangent of a curve at the Greville abscissa of each control point, (n, 3)."""
+    u = nurbs.greville(curve.knots, curve.degree)
+    d = evaluate(curve, u, nder=1)[:, 1]
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def patch_triad(T0):
+    """Patch triad D = (T0, D2, D3) as rows; D2 is seeded with the coordinate axis least aligned with T0."""
+    seed = np.eye(3)[np.argmin(np.abs(T0))]
+    D2 = np.cross(T0, seed)
+    D2 /= np.linalg.norm(D2)
+    return np.array([T0, D2, np.cross(T0, D2)])
+
+
+def smallest_rotation(u, v):
+    """Λ(u, v) = d I + [c]× + c⊗c/(1+d) for unit vectors u, v (..., 3) → (..., 3, 3)."""
+    c = np.cross(u, v)
+    d = np.einsum("...i,...i->...", u, v)
+    if np.any(1.0 + d < 1e-8):
+        raise ValueError("patch tangent turns by ~180° from its start tangent; split the patch")
+    skew = np.zeros(c.shape[:-1] + (3, 3))
+    skew[..., 0, 1], skew[..., 0, 2], skew[..., 1, 2] = -c[..., 2], c[..., 1], -c[..., 0]
+    skew -= np.swapaxes(skew, -1, -2)
+    return (d[..., None, None] * np.eye(3) + skew
+            + np.einsum("...i,...j->...ij", c, c) / (1.0 + d)[..., None, None])
+
+
+@dataclass
+class ElementGroup:
+    """Gauss-point data of all elements with the same node count and Gauss rule (see kernels.element_kernel)."""
+
+    cells: np.ndarray  # (n_el, nen) node ids
+    sign: np.ndarray  # (n_el, nen) twist signs
+    R: np.ndarray  # (n_el, ng, 3, nen)
+    wq: np.ndarray  # (n_el, ng)
+    Q: np.ndarray  # (n_el, ng, 3, 3)
+    nA: np.ndarray  # (n_el, ng)
+    Mr: np.ndarray  # (n_el, ng, 2)
+    coef: np.ndarray  # (n_el, 4): EA, E I3, E I2, G J (× factor, × term switches)
+    patch: np.ndarray  # (n_el,) patch index
+    role: np.ndarray  # (n_el,) role index into ROLES
+
+
+def patch_elements(model, index, n_gauss=None):
+    """Gauss-point data of one patch (a dict of the ElementGroup arrays)."""
+    pt = model.patches[index]
+    c = pt.curve
+    p = c.degree
+    intervals, first = nurbs.elements(c.knots, p)
+    C = nurbs.bezier_extraction(c.knots, p)
+    local = first[:, None] + np.arange(p + 1)
+    ng = p + 1 if n_gauss is None else int(n_gauss)
+    if ng < 1:
+        raise ValueError(f"n_gauss must be >= 1, got {ng}")
+    xg, wg = nurbs.gauss_legendre(ng)
+    R = nurbs.element_basis(C, c.weights[local], intervals, xg, nder=2)  # (n_el, ng, 3, p+1)
+    Xe = c.points[local]  # (n_el, p+1, 3)
+    A1 = np.einsum("egj,ejk->egk", R[:, :, 1], Xe)
+    A11 = np.einsum("egj,ejk->egk", R[:, :, 2], Xe)
+    nA = np.linalg.norm(A1, axis=-1)
+    if np.any(nA <= 1e-14 * max(1.0, np.abs(c.points).max())):
+        raise ValueError(f"patch {index} has a degenerate parametrisation (|X'| = 0 at a Gauss point)")
+    T = A1 / nA[..., None]
+    d0 = evaluate(c, np.array([c.knots[0]]), nder=1)[0, 1]
+    D = patch_triad(d0 / np.linalg.norm(d0))
+    L = smallest_rotation(np.broadcast_to(D[0], T.shape), T)
+    A2 = L @ D[1]
+    A3 = L @ D[2]
+    Q = np.stack([T, A2, A3], axis=-2)
+    Mr = np.stack([np.einsum("egk,egk->eg", A2, A11), np.einsum("egk,egk->eg", A3, A11)], axis=-1)
+    wq = wg[None, :] * (intervals[:, 1] - intervals[:, 0])[:, None]
+    E, G = pt.material.E * pt.factor, pt.material.G * pt.factor
+    s = pt.section
+    mem, ben, tor = pt.terms
+    coef = np.array([E * s.A * mem, E * s.I3 * ben, E * s.I2 * ben, G * s.J * tor])
+    # twist sign of each incidence: tangent of this patch at the control point vs the node's direction
+    tang = _control_point_tangents(c)
+    sg = np.where(np.einsum("ik,ik->i", tang, model.directions[pt.nodes]) >= 0.0, 1.0, -1.0)
+    n_el = len(intervals)
+    return dict(cells=pt.nodes[local], sign=sg[local], R=R,
+                wq=wq, Q=Q, nA=nA, Mr=Mr, coef=np.tile(coef, (n_el, 1)),
+                patch=np.full(n_el, index), role=np.full(n_el, ROLES.index(pt.role)))
+
+
+def element_groups(model, n_gauss=None):
+    """All patches' element data, concatenated into groups of equal (nodes per element, Gauss points)."""
+    if not model.patches:
+        raise ValueError("the model has no patches")
+    parts = {}
+    for i in range(len(model.patches)):
+        d = patch_elements(model, i, n_gauss)
+        parts.setdefault(d["R"].shape[1:], []).append(d)
+    groups = []
+    for key in sorted(parts, key=lambda k: (k[2], k[0])):
+        ds = parts[key]
+        groups.append(ElementGroup(**{k: np.ascontiguousarray(np.concatenate([d[k] for d in ds]))
+                                      for k in ds[0]}))
+    return groups

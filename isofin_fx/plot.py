@@ -1,0 +1,124 @@
+"""Pictures: fibre networks as tubes (pyvista, offscreen) and response curves (matplotlib, Agg).
+
+Offscreen rendering: without an X display, VTK is pointed at EGL (mesa's libEGL, Debian ``libegl1``) or,
+failing that, OSMesa (``libosmesa6``) through ``VTK_DEFAULT_OPENGL_WINDOW``, unless the variable is set
+already.  With a display (or under ``xvfb-run -a``) VTK's default window is used, still offscreen.
+"""
+from __future__ import annotations
+
+import ctypes.util
+import os
+
+import numpy as np
+
+
+def _configure_offscreen() -> None:
+    if os.environ.get("DISPLAY") or "VTK_DEFAULT_OPENGL_WINDOW" in os.environ:
+        return
+    if ctypes.util.find_library("EGL"):
+        os.environ["VTK_DEFAULT_OPENGL_WINDOW"] = "vtkEGLRenderWindow"
+    elif ctypes.util.find_library("OSMesa"):
+        os.environ["VTK_DEFAULT_OPENGL_WINDOW"] = "vtkOSOpenGLRenderWindow"
+
+
+_configure_offscreen()
+
+import pyvista  # noqa: E402  (after the window choice above)
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from .io import _ensure_parent  # noqa: E402
+
+pyvista.OFF_SCREEN = True
+_IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"}
+
+
+def _check_image_path(filename, suffixes):
+    path = _ensure_parent(filename)
+    if path.suffix.lower() not in suffixes:
+        raise ValueError(f"{str(path)!r}: picture format must be one of {sorted(suffixes)}")
+    return path
+
+
+def render_fibres(points, segments, scalars, filename, radius=None, title=None, cmap="viridis",
+                  window_size=(1200, 900), scalar_label=None):
+    """Render the polyline (points (n, 3), segments (m, 2) int) as tubes coloured by scalars (n,) or, with
+    scalars None, in one colour, to an image file; returns filename.
+
+    radius: tube radius (default 0.4 % of the bounding-box diagonal); planar networks (no z extent) are seen
+    from +z, others in an isometric view; white background.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    segments = np.asarray(segments)
+    if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2:
+        raise ValueError(f"points: expected shape (n, 3) with n >= 2, got {points.shape}")
+    if segments.ndim != 2 or segments.shape[1] != 2 or len(segments) == 0 or \
+            not np.issubdtype(segments.dtype, np.integer):
+        raise ValueError(f"segments: expected an integer array (m, 2), m >= 1, got {segments.dtype} "
+                         f"{segments.shape}")
+    if segments.min() < 0 or segments.max() >= len(points):
+        raise ValueError(f"segments: point indices must lie in [0, {len(points)})")
+    if scalars is not None and np.shape(scalars) != (len(points),):
+        raise ValueError(f"scalars: expected shape ({len(points)},), got {np.shape(scalars)}")
+    if len(window_size) != 2 or min(window_size) < 1:
+        raise ValueError(f"window_size must be two positive integers, got {window_size!r}")
+    path = _check_image_path(filename, _IMAGE_SUFFIXES)
+
+    lines = np.column_stack([np.full(len(segments), 2), segments]).astype(np.int64).ravel()
+    poly = pyvista.PolyData(points, lines=lines)
+    extent = points.max(axis=0) - points.min(axis=0)
+    diagonal = float(np.linalg.norm(extent)) or 1.0
+    label = scalar_label or "value"
+    if scalars is not None:
+        poly.point_data[label] = np.asarray(scalars, dtype=np.float64)
+    tubes = poly.tube(radius=radius if radius is not None else 0.004 * diagonal, n_sides=16)
+
+    plotter = pyvista.Plotter(off_screen=True, window_size=[int(w) for w in window_size])
+    try:
+        plotter.set_background("white")
+        if scalars is not None:
+            plotter.add_mesh(tubes, scalars=label, cmap=cmap, smooth_shading=True,
+                             scalar_bar_args={"title": label, "color": "black"})
+        else:
+            plotter.add_mesh(tubes, color="steelblue", smooth_shading=True)
+        if title:
+            plotter.add_title(title, color="black", font_size=12)
+        if extent[2] <= 1e-12 * diagonal:
+            plotter.view_xy()
+        else:
+            plotter.view_isometric()
+        plotter.screenshot(str(path))
+    finally:
+        plotter.close()
+    return filename
+
+
+def plot_curves(x, ys, filename, xlabel, ylabel, logy=False, title=None):
+    """Line plot of response curves; returns filename.
+
+    x: (k,) abscissae; ys: {label: y (k,)} or {label: (x_j, y_j)} for a curve with its own abscissae.
+    """
+    if not ys:
+        raise ValueError("ys: no curves to plot")
+    path = _check_image_path(filename, {".png", ".pdf", ".svg"})
+    x = np.asarray(x, dtype=np.float64)
+    fig = Figure(figsize=(6.4, 4.8), dpi=150)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    for label, y in ys.items():
+        xj, yj = (np.asarray(y[0], dtype=np.float64), np.asarray(y[1], dtype=np.float64)) \
+            if isinstance(y, tuple) else (x, np.asarray(y, dtype=np.float64))
+        if xj.shape != yj.shape or xj.ndim != 1:
+            raise ValueError(f"curve {label!r}: x and y must be 1D of equal length, got {xj.shape} and {yj.shape}")
+        ax.plot(xj, yj, marker="o" if len(xj) <= 30 else None, markersize=3, label=str(label))
+    if logy:
+        ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(str(path))
+    return filename

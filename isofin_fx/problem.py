@@ -1,0 +1,248 @@
+"""The discrete problem of a scene: energies, residuals and tangents on the DOFs of its effect set.
+
+The state is a nodal array ``U`` (n_nodes, 4) = (u_x, u_y, u_z, θ), replicated on every rank; the DOFs of
+the effect set are the columns ``comps`` of ``U``, numbered node-major (node i, component c at i·bs + c).
+Each rank evaluates the elements it owns (see :mod:`isofin_fx.assembly`), residuals are summed over ranks
+and the tangent is a distributed PETSc BAIJ matrix with one sparsity pattern for the whole run.
+"""
+import numpy as np
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from . import assembly
+from .kernels import element_kernel
+from .model import ROLES, element_groups
+from .scene import EFFECTS, infer_effects
+
+
+class Problem:
+    """Energy, residual and tangent of ``scene`` on the DOFs of its effect set.
+
+    Parameters
+    ----------
+    scene : :class:`~isofin_fx.scene.Scene`.
+    effects : effect set name, overriding the scene's (``None``: the scene's, or inferred).
+    n_gauss : Gauss points per knot span (default p + 1).
+    comm : MPI communicator.
+    prefix : PETSc options prefix of the linear solver (default MUMPS LU; e.g. ``-isofin_pc_type cholesky``).
+    """
+
+    def __init__(self, scene, effects=None, n_gauss=None, comm=MPI.COMM_WORLD, prefix="isofin_"):
+        if effects is not None:
+            scene.effects = effects
+        self.scene = scene
+        self.effects, self.reason = infer_effects(scene)
+        self.comps = np.array(EFFECTS[self.effects], dtype=np.int64)
+        self.bs = len(self.comps)
+        self.comm = comm
+        model = scene.model
+        self.n_nodes = model.n_nodes
+        self.groups = element_groups(model, n_gauss)
+        for g in self.groups:
+            if self.effects in ("planar", "torsion-free"):
+                g.coef[:, 3] = 0.0
+            if self.effects == "cable":
+                g.coef[:, 1:] = 0.0
+        self.layout = assembly.create_layout(comm, self.n_nodes, self.bs, [g.cells for g in self.groups])
+        self.A = assembly.create_matrix(self.layout)
+        self.b = assembly.create_vector(self.layout)
+        self.x = self.b.duplicate()
+        self.ksp = _direct_solver(comm, self.A, prefix)
+        self._setup_constraints()
+        self._buffers = [dict(Ke=np.zeros((g.cells.shape[0],) + (self.bs * g.cells.shape[1],) * 2),
+                              Fe=np.zeros((g.cells.shape[0], self.bs * g.cells.shape[1])),
+                              En=np.zeros((g.cells.shape[0], 3))) for g in self.groups]
+
+    @property
+    def n_dofs(self):
+        return self.n_nodes * self.bs
+
+    def _setup_constraints(self):
+        sc, pos = self.scene, {c: i for i, c in enumerate(self.comps)}
+        dofs, vals = [], []
+        for (node, c), v in sorted(sc.prescribed.items()):
+            if c in pos:
+                dofs.append(node * self.bs + pos[c])
+                vals.append(v)
+            elif v != 0.0:
+                raise ValueError(f"node {node} component {c} is prescribed to {v} but the effect set "
+                                 f"{self.effects!r} has no such DOF")
+        self.fixed = np.array(dofs, dtype=np.int64)
+        self.fixed_values = np.array(vals, dtype=float)
+        self.free = np.setdiff1d(np.arange(self.n_dofs), self.fixed)
+        self.f_ext = np.zeros(self.n_dofs)
+        for (node, c), v in sc.forces.items():
+            if c in pos:
+                self.f_ext[node * self.bs + pos[c]] += v
+            elif v != 0.0:
+                raise ValueError(f"a load on node {node} component {c} has no DOF in effect set {self.effects!r}")
+
+    # ------------------------------------------------------------------------------------------------------
+    def dofs(self, U):
+        """Nodal array (n_nodes, 4) → DOF vector (n_dofs,)."""
+        return np.ascontiguousarray(U[:, self.comps]).ravel()
+
+    def nodal(self, u, U=None):
+        """DOF vector → nodal array (n_nodes, 4); inactive components are taken from ``U`` (else 0)."""
+        out = np.zeros((self.n_nodes, 4)) if U is None else U.copy()
+        out[:, self.comps] = u.reshape(self.n_nodes, self.bs)
+        return out
+
+    def impose(self, U, lam):
+        """Copy of ``U`` with the prescribed values at load factor ``lam``."""
+        u = self.dofs(U)
+        u[self.fixed] = lam * self.fixed_values
+        return self.nodal(u, U)
+
+    def evaluate(self, U, lam, order=2):
+        """Energies, residual and (order 2) tangent at state ``U`` and load factor ``lam``.
+
+        Returns a dict: ``energy`` (internal, by role and term: (len(ROLES), 3) array), ``external``
+        (potential of the loads), ``f_int`` (n_dofs,), ``residual`` = f_int − f_ext(λ) + moment terms,
+        ``f_abs`` (sum of absolute element contributions: a round-off scale), ``load_norm`` (‖loads at λ‖₂), and, for order 2, the tangent
+        assembled into ``self.A`` (constraints not yet applied).
+        """
+        X = self.scene.model.X
+        U = np.ascontiguousarray(U, dtype=float)
+        if not np.all(np.isfinite(U)):
+            raise FloatingPointError("state contains NaN or inf")
+        f_int = np.zeros(self.n_dofs)
+        f_abs = np.zeros(self.n_dofs)
+        energy = np.zeros((len(ROLES), 3))
+        if order >= 2:
+            self.A.zeroEntries()
+        for k, (g, buf) in enumerate(zip(self.groups, self._buffers)):
+            lo, hi = self.layout.element_ranges[k]
+            sl = slice(lo, hi)
+            Ke, Fe, En = buf["Ke"][sl], buf["Fe"][sl], buf["En"][sl]
+            element_kernel(X, U, g.cells[sl], g.sign[sl], g.R[sl], g.wq[sl], g.Q[sl], g.nA[sl], g.Mr[sl],
+                           g.coef[sl], self.comps, order, Ke, Fe, En)
+            np.add.at(energy, g.role[sl], En)
+            if order >= 1:
+                idx = (g.cells[sl, :, None] * self.bs + np.arange(self.bs)).reshape(hi - lo, -1)
+                f_int += np.bincount(idx.ravel(), Fe.ravel(), self.n_dofs)
+                f_abs += np.bincount(idx.ravel(), np.abs(Fe).ravel(), self.n_dofs)
+            if order >= 2:
+                assembly.add_element_matrices(self.A, self.layout.cells[k], Ke)
+        if self.comm.size > 1:
+            energy = self.comm.allreduce(energy)
+            if order >= 1:
+                f_int = self.comm.allreduce(f_int)
+                f_abs = self.comm.allreduce(f_abs)
+        out = dict(energy=energy)
+        ext = -lam * (self.f_ext @ self.dofs(U))
+        if order >= 1:
+            out.update(f_int=f_int, f_abs=f_abs, residual=f_int - lam * self.f_ext)
+            f_load = -lam * self.f_ext
+        moment_blocks = []
+        for mo in self.scene.moments:
+            th, g_, H_ = _chord_angle(X, U, mo)
+            ext -= lam * mo.M * th
+            if order >= 1:
+                for node, sgn in ((mo.end, 1.0), (mo.prev, -1.0)):
+                    for c in range(3):
+                        if c in self.comps:
+                            k = node * self.bs + list(self.comps).index(c)
+                            out["residual"][k] -= lam * mo.M * sgn * g_[c]
+                            f_load[k] -= lam * mo.M * sgn * g_[c]
+            if order >= 2:
+                moment_blocks.append((mo, -lam * mo.M * H_))
+        out["external"] = ext
+        if order >= 1:
+            out["load_norm"] = np.linalg.norm(f_load)
+        if order >= 2:
+            for mo, H_ in moment_blocks:
+                self._add_moment_tangent(mo, H_)
+            assembly.finish_matrix(self.A)
+            self._bc_applied = False
+        return out
+
+    def _add_moment_tangent(self, mo, H):
+        """Add H (3×3, w.r.t. the chord) for the node pair (prev, end): [[H, −H], [−H, H]] on translations."""
+        if self.comm.rank != 0:
+            return
+        pos = [list(self.comps).index(c) for c in range(3) if c in self.comps]
+        comp3 = [c for c in range(3) if c in self.comps]
+        Hb = H[np.ix_(comp3, comp3)]
+        Ke = np.zeros((1, 2 * self.bs, 2 * self.bs))
+        for a, sa in ((0, -1.0), (1, 1.0)):
+            for b, sb in ((0, -1.0), (1, 1.0)):
+                Ke[0][np.ix_([a * self.bs + p for p in pos], [b * self.bs + p for p in pos])] = sa * sb * Hb
+        cells = self.layout.global_to_local[np.array([[mo.prev, mo.end]])].astype(np.int32)
+        assembly.add_element_matrices(self.A, cells, Ke)
+
+    # ------------------------------------------------------------------------------------------------------
+    def solve_linear(self, rhs):
+        """Solve A du = rhs on the free DOFs (du = 0 on constrained DOFs); A must hold the tangent.
+
+        Constraints are applied symmetrically (rows and columns zeroed, unit diagonal) before the solve.
+        Returns du (n_dofs,) on every rank.
+        """
+        r = rhs.copy()
+        r[self.fixed] = 0.0
+        assembly.from_global_array(self.layout, r, self.b)
+        if not self._bc_applied:  # once per tangent, so that several right-hand sides share a factorisation
+            assembly.apply_dirichlet(self.A, self.b, self._fixed_local())
+            self.ksp.setOperators(self.A)
+            self._bc_applied = True
+        self.ksp.solve(self.b, self.x)
+        reason = self.ksp.getConvergedReason()
+        if reason < 0:
+            raise FloatingPointError(f"linear solver failed (PETSc KSP reason {reason}); the tangent is "
+                                     "probably singular: check that every rigid-body mode is supported")
+        du = assembly.to_global_array(self.layout, self.x)
+        if not np.all(np.isfinite(du)):
+            raise FloatingPointError("linear solve returned NaN/inf: singular tangent (unsupported structure?)")
+        du[self.fixed] = 0.0
+        return du
+
+    def _fixed_local(self):
+        if not hasattr(self, "_fixed_loc"):
+            node, comp = np.divmod(self.fixed, self.bs)
+            loc = self.layout.global_to_local[node]
+            owned = (loc >= 0) & (loc < self.layout.n_owned)
+            self._fixed_loc = (loc[owned] * self.bs + comp[owned]).astype(np.int32)
+        return self._fixed_loc
+
+    def reactions(self, f_int, nodes):
+        """Sum of the internal forces over ``nodes``: (4,) (x, y, z, twist torque; 0 where not a DOF)."""
+        F = np.zeros(4)
+        F[self.comps] = f_int.reshape(self.n_nodes, self.bs)[np.asarray(nodes, dtype=np.int64)].sum(axis=0)
+        return F
+
+    def energy_by_role(self, energy):
+        """{role: {"membrane", "bending", "torsion"}} from the (len(ROLES), 3) array of :meth:`evaluate`."""
+        return {r: dict(zip(("membrane", "bending", "torsion"), energy[i].tolist())) for i, r in enumerate(ROLES)}
+
+
+def _direct_solver(comm, A, prefix):
+    ksp = PETSc.KSP().create(comm)
+    ksp.setOptionsPrefix(prefix)
+    ksp.setType("preonly")
+    pc = ksp.getPC()
+    pc.setType("lu")
+    pc.setFactorSolverType("mumps")
+    ksp.setOperators(A)
+    ksp.setFromOptions()
+    return ksp
+
+
+def _chord_angle(X, U, mo):
+    """Angle of the end chord about ``mo.axis`` (radians, unwrapped by the caller's history), its gradient
+    w.r.t. the chord c = x_end − x_prev (3,) and Hessian (3, 3)."""
+    e = mo.axis
+    c = (X[mo.end] + U[mo.end, :3]) - (X[mo.prev] + U[mo.prev, :3])
+    b1 = X[mo.end] - X[mo.prev]
+    b1 = b1 - (b1 @ e) * e
+    b1 /= np.linalg.norm(b1)
+    b2 = np.cross(e, b1)
+    c1, c2 = c @ b1, c @ b2
+    r2 = c1 * c1 + c2 * c2
+    th = np.arctan2(c2, c1)
+    if getattr(mo, "_last", None) is not None:  # unwrap against the last evaluated angle
+        th += 2 * np.pi * np.round((mo._last - th) / (2 * np.pi))
+    mo._last = th
+    g = (-c2 * b1 + c1 * b2) / r2
+    h11, h22, h12 = 2 * c1 * c2 / r2**2, -2 * c1 * c2 / r2**2, (c2 * c2 - c1 * c1) / r2**2
+    H = h11 * np.outer(b1, b1) + h22 * np.outer(b2, b2) + h12 * (np.outer(b1, b2) + np.outer(b2, b1))
+    return th, g, H

@@ -1,0 +1,147 @@
+"""Scenes: a model with supports, loads and the effects (kinematics and energy terms) it calls for.
+
+Nodal components are 0, 1, 2 (u_x, u_y, u_z) and 3 (twist θ about the node's direction).  Prescribed
+values and loads are given at load factor λ = 1 and scaled by λ during a run.
+
+Effect sets (design.md "Effects"):
+
+=================  ============  ===========================  ==========================================
+name               DOFs / node   energy terms                 exact when
+=================  ============  ===========================  ==========================================
+``planar``         2 (u_x, u_y)  membrane + bending           geometry, loads and supports in z = 0
+``torsion-free``   3             membrane + bending           straight patches, isotropic sections, no
+                                                              applied twist (else only when asked for)
+``spatial``        4             membrane + bending + torsion always
+``cable``          3 (2 planar)  membrane                     only when asked for
+=================  ============  ===========================  ==========================================
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+EFFECTS = {"planar": (0, 1), "torsion-free": (0, 1, 2), "spatial": (0, 1, 2, 3), "cable": (0, 1, 2)}
+_COMP = {"x": 0, "y": 1, "z": 2, "twist": 3, "ux": 0, "uy": 1, "uz": 2}
+
+
+def _components(comps):
+    out = []
+    for c in comps:
+        k = _COMP.get(c, c) if isinstance(c, str) else c
+        if k not in (0, 1, 2, 3):
+            raise ValueError(f"unknown nodal component {c!r}; use 0-3 or 'x', 'y', 'z', 'twist'")
+        out.append(int(k))
+    return out
+
+
+@dataclass
+class EndMoment:
+    """Moment M about a fixed axis at a patch end, conservative: Π_ext = −λ M θ with θ the rotation about
+    ``axis`` of the end chord (node ``prev`` → node ``end``), which is the exact end tangent of an open
+    NURBS patch.  Its virtual work equals that of a follower couple scaled by the current arm."""
+
+    end: int
+    prev: int
+    axis: np.ndarray
+    M: float
+
+
+@dataclass
+class Scene:
+    """Supports, loads and effects for a :class:`~isofin_fx.model.Model`."""
+
+    model: object
+    prescribed: dict = field(default_factory=dict)  # (node, comp) -> value at λ = 1
+    forces: dict = field(default_factory=dict)  # (node, comp) -> dead load at λ = 1
+    moments: list = field(default_factory=list)
+    effects: str = None  # None: inferred by :func:`infer_effects`
+
+    def _check_node(self, node):
+        n = self.model.n_nodes
+        if not (0 <= int(node) < n):
+            raise ValueError(f"node {node} does not exist (model has {n} nodes)")
+        return int(node)
+
+    def fix(self, nodes, comps=(0, 1, 2, 3), values=None):
+        """Prescribe components of nodes (0 by default, else ``values`` per component at λ = 1)."""
+        comps = _components(comps)
+        vals = np.zeros(len(comps)) if values is None else np.broadcast_to(np.asarray(values, float),
+                                                                          (len(comps),))
+        if not np.all(np.isfinite(vals)):
+            raise ValueError("prescribed values must be finite")
+        for node in np.atleast_1d(nodes):
+            node = self._check_node(node)
+            for c, v in zip(comps, vals):
+                old = self.prescribed.get((node, c))
+                if old is not None and old != v:
+                    raise ValueError(f"contradictory supports: node {node} component {c} "
+                                     f"prescribed as {old} and {v}")
+                self.prescribed[(node, c)] = float(v)
+
+    def load(self, node, comps, values):
+        """Dead nodal load (forces for 0-2, a twist torque for 3) at λ = 1, added to existing loads."""
+        node = self._check_node(node)
+        comps = _components(comps)
+        vals = np.broadcast_to(np.asarray(values, float), (len(comps),))
+        if not np.all(np.isfinite(vals)):
+            raise ValueError("loads must be finite")
+        for c, v in zip(comps, vals):
+            self.forces[(node, c)] = self.forces.get((node, c), 0.0) + float(v)
+
+    def clamp(self, patch, end="start"):
+        """Clamp a patch end: translations of the end node and its neighbour, twist of the end node."""
+        nodes = self.model.patches[patch].nodes
+        e, nb = (nodes[0], nodes[1]) if end == "start" else (nodes[-1], nodes[-2])
+        self.fix(e, (0, 1, 2, 3))
+        self.fix(nb, (0, 1, 2))
+
+    def pin(self, node, twist=True):
+        """Pin a node (translations; and its twist unless ``twist=False``)."""
+        self.fix(node, (0, 1, 2, 3) if twist else (0, 1, 2))
+
+    def end_moment(self, patch, M, axis=(0, 0, 1), end="end"):
+        """Moment M about ``axis`` at a patch end (see :class:`EndMoment`)."""
+        nodes = self.model.patches[patch].nodes
+        axis = np.asarray(axis, float)
+        if axis.shape != (3,) or not np.isfinite(M) or np.linalg.norm(axis) == 0:
+            raise ValueError("end moment needs a finite M and a non-zero 3-vector axis")
+        e, prev = (nodes[-1], nodes[-2]) if end == "end" else (nodes[0], nodes[1])
+        if end == "start":
+            M = -M  # the chord start→next points into the patch: a positive moment turns it the other way
+        self.moments.append(EndMoment(int(e), int(prev), axis / np.linalg.norm(axis), float(M)))
+
+
+def infer_effects(scene):
+    """The cheapest effect set that is exact for the scene, and the reason, as (name, reason)."""
+    m = scene.model
+    if scene.effects is not None:
+        if scene.effects not in EFFECTS:
+            raise ValueError(f"unknown effect set {scene.effects!r}; expected one of {list(EFFECTS)}")
+        return scene.effects, "requested"
+    scale = max(1.0, np.abs(m.X).max())
+    flat = np.abs(m.X[:, 2]).max() <= 1e-12 * scale
+    z_loads = any(c in (2, 3) and v != 0 for (_, c), v in scene.forces.items())
+    z_disp = any(c == 2 and v != 0 for (_, c), v in scene.prescribed.items())
+    moments_z = all(abs(abs(mo.axis[2]) - 1) < 1e-14 for mo in scene.moments)
+    if flat and not z_loads and not z_disp and moments_z:
+        return "planar", "geometry, loads and supports lie in the plane z = 0"
+    straight = all(_is_straight(p.curve) for p in m.patches if p.role != "strip")
+    iso = all(p.section.I2 == p.section.I3 for p in m.patches)
+    torques = any(c == 3 and v != 0 for (_, c), v in scene.forces.items()) or \
+        any(c == 3 and v != 0 for (_, c), v in scene.prescribed.items()) or \
+        any(abs(abs(mo.axis[2]) - 1) >= 1e-14 for mo in scene.moments)
+    if straight and iso and not torques:
+        return "torsion-free", "straight patches with isotropic sections and no applied twist"
+    why = [w for w, c in (("curved patches", not straight), ("anisotropic sections", not iso),
+                          ("applied twist or torque", torques)) if c]
+    return "spatial", "spatial kinematics needed: " + ", ".join(why or ["out-of-plane scene"])
+
+
+def _is_straight(curve, tol=1e-10):
+    P = curve.points
+    d = P[-1] - P[0]
+    L = np.linalg.norm(d)
+    if L == 0:
+        return False
+    r = P - P[0]
+    off = r - np.outer(r @ d / L**2, d)
+    return np.abs(off).max() <= tol * L

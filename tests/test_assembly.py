@@ -1,0 +1,201 @@
+"""Assembly against an independent scipy.sparse construction; Dirichlet rows; 1 vs 2 MPI ranks."""
+import importlib.util
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse as sps
+import scipy.sparse.linalg as spla
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from isofin_fx import assembly as asm
+
+HERE = Path(__file__).resolve().parent
+_spec = importlib.util.spec_from_file_location("mpi_assembly_check", HERE / "mpi_assembly_check.py")
+check = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(check)
+
+
+def element_dofs(cells, bs):
+    """(n_el, bs*nen) global DOF indices, node-major."""
+    return (cells[:, :, None] * bs + np.arange(bs)).reshape(len(cells), -1)
+
+
+def scipy_system(n_nodes, bs, groups, Kes, Fes):
+    rows, cols, vals, F = [], [], [], np.zeros(n_nodes * bs)
+    for g, Ke, Fe in zip(groups, Kes, Fes):
+        d = element_dofs(g, bs)
+        rows.append(np.repeat(d, d.shape[1], axis=1).ravel())
+        cols.append(np.tile(d, (1, d.shape[1])).ravel())
+        vals.append(Ke.ravel())
+        np.add.at(F, d.ravel(), Fe.ravel())
+    K = sps.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                       shape=(n_nodes * bs,) * 2).tocsr()
+    return K, F
+
+
+def to_scipy(A):
+    """Serial PETSc matrix as scipy CSR."""
+    indptr, indices, data = A.convert("aij").getValuesCSR()
+    return sps.csr_matrix((data, indices, indptr), shape=A.getSize())
+
+
+def assemble(layout, Kes, Fes):
+    A, b = asm.create_matrix(layout), asm.create_vector(layout)
+    for cells, Ke, Fe in zip(layout.cells, Kes, Fes):
+        asm.add_element_matrices(A, cells, Ke)
+        asm.add_element_vectors(b, cells, Fe)
+    asm.finish_matrix(A)
+    asm.finish_vector(b)
+    return A, b
+
+
+def random_problem(seed, bs, spd=False):
+    rng = np.random.default_rng(seed)
+    n_nodes, groups = check.random_network(rng)
+    if spd:
+        Kes = [check.random_spd_elements(rng, len(g), bs * g.shape[1]) for g in groups]
+    else:
+        Kes = [rng.standard_normal((len(g), bs * g.shape[1], bs * g.shape[1])) for g in groups]
+    Fes = [rng.standard_normal((len(g), bs * g.shape[1])) for g in groups]
+    return rng, n_nodes, groups, Kes, Fes
+
+
+@pytest.mark.parametrize("bs", [2, 3, 4])
+def test_matches_scipy(bs):
+    _, n_nodes, groups, Kes, Fes = random_problem(bs, bs)
+    layout = asm.create_layout(MPI.COMM_SELF, n_nodes, bs, groups)
+    assert layout.n_owned == n_nodes and layout.n_ghosts == 0
+    assert np.array_equal(layout.local_to_global, np.arange(n_nodes))
+    A, b = assemble(layout, Kes, Fes)
+    assert A.getType() == "seqbaij" and A.getBlockSize() == bs
+    K, F = scipy_system(n_nodes, bs, groups, Kes, Fes)
+    diff = to_scipy(A) - K
+    assert sps.linalg.norm(diff) <= 1e-13 * sps.linalg.norm(K)
+    assert np.linalg.norm(asm.to_global_array(layout, b) - F) <= 1e-13 * np.linalg.norm(F)
+
+
+def test_matrix_reuse_keeps_pattern():
+    _, n_nodes, groups, Kes, Fes = random_problem(11, 3)
+    layout = asm.create_layout(MPI.COMM_SELF, n_nodes, 3, groups)
+    A, _ = assemble(layout, Kes, Fes)
+    sp = layout.sparsity
+    B, _ = assemble(layout, Kes, Fes)
+    assert layout.sparsity is sp
+    A.zeroEntries()
+    for cells, Ke in zip(layout.cells, Kes):
+        asm.add_element_matrices(A, cells, 2.0 * Ke)
+    asm.finish_matrix(A)
+    A.axpy(-2.0, B)
+    assert A.norm(PETSc.NormType.FROBENIUS) <= 1e-13 * B.norm(PETSc.NormType.FROBENIUS)
+
+
+def test_dirichlet_symmetric_and_reduced_solve():
+    bs = 3
+    rng, n_nodes, groups, Kes, Fes = random_problem(5, bs, spd=True)
+    layout = asm.create_layout(MPI.COMM_SELF, n_nodes, bs, groups)
+    A, b = assemble(layout, Kes, Fes)
+    K, F = scipy_system(n_nodes, bs, groups, Kes, Fes)
+    fixed_nodes = rng.choice(n_nodes, 4, replace=False)
+    c = asm.local_dofs(layout, fixed_nodes)                    # serial: local DOFs = global DOFs
+    c = np.concatenate([c, asm.local_dofs(layout, [int(np.setdiff1d(np.arange(n_nodes), fixed_nodes)[0])], [1])])
+    g = rng.standard_normal(len(c))
+    asm.apply_dirichlet(A, b, c, values=g)
+
+    Ab = to_scipy(A)
+    assert sps.linalg.norm(Ab - Ab.T) == 0.0
+    assert np.allclose(Ab.diagonal()[c], 1.0)
+    ksp = PETSc.KSP().create(MPI.COMM_SELF)
+    ksp.setOperators(A)
+    ksp.setType("preonly")
+    ksp.getPC().setType("lu")
+    ksp.getPC().setFactorSolverType("mumps")
+    u = asm.create_vector(layout)
+    ksp.solve(b, u)
+
+    free = np.setdiff1d(np.arange(n_nodes * bs), c)
+    ref = np.zeros(n_nodes * bs)
+    ref[c] = g
+    Kff = K[free][:, free]
+    ref[free] = spla.spsolve(Kff.tocsc(), F[free] - K[free][:, c] @ g)
+    assert np.linalg.norm(u.array - ref) <= 1e-12 * np.linalg.norm(ref)
+
+
+def test_dirichlet_zero_values_zero_rhs():
+    _, n_nodes, groups, Kes, Fes = random_problem(3, 2, spd=True)
+    layout = asm.create_layout(MPI.COMM_SELF, n_nodes, 2, groups)
+    A, b = assemble(layout, Kes, Fes)
+    c = asm.local_dofs(layout, [0, 5], [0])
+    before = b.array.copy()
+    asm.apply_dirichlet(A, b, c)
+    assert np.all(b.array[c] == 0.0)
+    keep = np.setdiff1d(np.arange(len(before)), c)
+    assert np.array_equal(b.array[keep], before[keep])
+
+
+def test_node_owners_rules():
+    """Chunks per group; a node belongs to the rank of its first element (group order, element order)."""
+    groups = [np.array([[0, 1, 2], [2, 3, 4], [4, 5, 6]]), np.array([[6, 0], [1, 5], [7, 3], [8, 3]])]
+    bounds, owner = asm.node_owners(10, groups, 3)
+    assert [b.tolist() for b in bounds] == [[0, 1, 2, 3], [0, 1, 2, 4]]
+    assert owner.tolist() == [0, 0, 0, 1, 1, 2, 2, 2, 2, 0]    # 7, 8 anchored in group 1; 9 unused -> 0
+    _, owner1 = asm.node_owners(10, groups, 1)
+    assert not owner1.any()
+
+
+def test_bad_input():
+    comm = MPI.COMM_SELF
+    with pytest.raises(ValueError, match="node indices"):
+        asm.create_layout(comm, 4, 2, [np.array([[0, 4]])])
+    with pytest.raises(ValueError, match="bs"):
+        asm.create_layout(comm, 4, 0, [np.array([[0, 1]])])
+    with pytest.raises(ValueError, match="2D"):
+        asm.create_layout(comm, 4, 2, [np.array([0, 1])])
+    layout = asm.create_layout(comm, 4, 2, [np.array([[0, 1], [1, 2], [2, 3]])])
+    A, b = asm.create_matrix(layout), asm.create_vector(layout)
+    with pytest.raises(ValueError, match="Ke"):
+        asm.add_element_matrices(A, layout.cells[0], np.zeros((3, 3, 3)))
+    with pytest.raises(ValueError, match="cells_local"):
+        asm.add_element_matrices(A, layout.cells[0] + 2, np.zeros((3, 4, 4)))
+    with pytest.raises(ValueError, match="Fe"):
+        asm.add_element_vectors(b, layout.cells[0], np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="array"):
+        asm.from_global_array(layout, np.zeros(7), b)
+    with pytest.raises(ValueError, match="components"):
+        asm.local_dofs(layout, [0], [2])
+
+
+def _mpirun():
+    exe = shutil.which("mpirun") or "/usr/bin/mpirun"
+    if not os.path.exists(exe):
+        pytest.skip("mpirun not found")
+    return exe
+
+
+@pytest.mark.mpi
+def test_mpi_two_ranks_match_serial(tmp_path):
+    exe = _mpirun()
+    env = dict(os.environ, PYTHONPATH=str(HERE.parent) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    results = {}
+    for n in (1, 2):
+        out = tmp_path / f"n{n}.npz"
+        cmd = [exe, "--allow-run-as-root", "--oversubscribe", "-n", str(n), sys.executable,
+               str(HERE / "mpi_assembly_check.py"), str(out), "7", "3"]
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"mpirun -n {n} timed out after 120 s")
+        if proc.returncode != 0 and n == 1 and not out.exists():
+            pytest.skip(f"mpirun is unusable here: {proc.stderr.strip()[-500:]}")
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        results[n] = np.load(out)
+    one, two = results[1], results[2]
+    assert int(two["n_ranks"]) == 2
+    for key in ("norm_A", "norm_A_bc", "rhs", "Ax", "sol"):
+        ref = np.linalg.norm(one[key])
+        assert np.linalg.norm(two[key] - one[key]) <= 1e-12 * ref, key
