@@ -30,12 +30,6 @@ def index_map(comm, n_owned: int, ghosts: np.ndarray, ghost_owners: np.ndarray):
                                        np.ascontiguousarray(ghost_owners, dtype=np.int32))
 
 
-def index_map_ranges(imap) -> tuple[int, int, int, int]:
-    """(n_owned, n_ghosts, first owned global index, global size) of an IndexMap (same names on 0.9/0.10)."""
-    lo, _ = imap.local_range
-    return imap.size_local, imap.num_ghosts, lo, imap.size_global
-
-
 def sparsity_pattern(comm, imap, bs: int, cell_groups, diagonal_rows: np.ndarray):
     """Assembled blocked sparsity pattern of node-node couplings.
 

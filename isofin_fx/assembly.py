@@ -91,14 +91,17 @@ def node_owners(n_nodes_global: int, cell_groups, size: int):
     Returns (bounds, owner): bounds[k] is the (size+1,) array of element offsets of group k (rank r holds
     elements bounds[k][r]:bounds[k][r+1]); owner is the (n_nodes_global,) int32 owning rank of every node.
     """
-    groups = _check_groups(n_nodes_global, cell_groups)
+    return _node_owners(int(n_nodes_global), _check_groups(n_nodes_global, cell_groups), int(size))
+
+
+def _node_owners(n: int, groups: list, size: int):
     bounds, flat, flat_rank = [], [], []
     for g in groups:
         b = np.arange(size + 1) * len(g) // size
         bounds.append(b)
         flat.append(g.ravel())
         flat_rank.append(np.repeat(np.searchsorted(b, np.arange(len(g)), side="right") - 1, g.shape[1]))
-    owner = np.zeros(int(n_nodes_global), dtype=np.int32)
+    owner = np.zeros(n, dtype=np.int32)
     if groups:
         flat_rank = np.concatenate(flat_rank)
         used, first = np.unique(np.concatenate(flat), return_index=True)   # first occurrence = anchor element
@@ -116,7 +119,7 @@ def create_layout(comm, n_nodes_global: int, bs: int, cell_groups) -> DofLayout:
         raise ValueError(f"bs (DOFs per node) must be a positive integer, got {bs!r}")
     groups = _check_groups(n_nodes_global, cell_groups)
     bs, n, size, rank = int(bs), int(n_nodes_global), comm.size, comm.rank
-    bounds, owner = node_owners(n, groups, size)
+    bounds, owner = _node_owners(n, groups, size)
     ranges = [(int(b[rank]), int(b[rank + 1])) for b in bounds]
 
     petsc_to_global = np.argsort(owner, kind="stable")
@@ -241,7 +244,8 @@ def apply_dirichlet(A: PETSc.Mat, b, dofs_local, values=None, diag: float = 1.0)
 
     dofs_local: local DOF indices (``local_node*bs + c``, e.g. from ``local_dofs``); entries of ghost nodes
     are ignored because the owning rank applies them (every rank passes the constrained DOFs it sees).
-    values: prescribed values at dofs_local (default zero, as for Newton increments).
+    values: prescribed values at dofs_local, one per DOF or one for all (default zero, as for Newton
+    increments); they enter b only, so they are unused when b is None.
 
     With c the constrained and f the free DOFs, this does (PETSc ``MatZeroRowsColumns``):
         b_f -= A_fc values,   A_cf = 0, A_fc = 0, A_cc = diag * I,   b_c = diag * values,
@@ -249,10 +253,13 @@ def apply_dirichlet(A: PETSc.Mat, b, dofs_local, values=None, diag: float = 1.0)
     """
     n_rows = A.getLocalSize()[0]
     dofs = np.asarray(dofs_local, dtype=np.int64).ravel()
-    if values is not None:
-        values = np.broadcast_to(np.asarray(values, dtype=np.float64), dofs.shape)
     if dofs.size and dofs.min() < 0:
         raise ValueError("dofs_local must be non-negative local DOF indices")
+    if values is not None:
+        values = np.asarray(values, dtype=np.float64).ravel()
+        if values.size not in (1, dofs.size):
+            raise ValueError(f"values: expected 1 or {dofs.size} values (one per DOF), got {values.size}")
+        values = np.broadcast_to(values, dofs.shape)
     keep = dofs < n_rows
     dofs = dofs[keep]
     dofs, idx = np.unique(dofs, return_index=True)

@@ -78,6 +78,8 @@ class XDMFSeries:
 
     def __init__(self, path, points, segments, comm=MPI.COMM_WORLD):
         self.comm = comm
+        if Path(path).suffix != ".xdmf":
+            raise ValueError(f"XDMFSeries path must end in .xdmf, got {str(path)!r}")
         self.path = _ensure_parent(path)
         checked = _on_root(comm, _check_polyline, points, segments)
         pts, segs = checked if comm.rank == 0 else (np.zeros((0, 3)), np.zeros((0, 2), dtype=np.int64))
@@ -119,6 +121,8 @@ class XDMFSeries:
                 raise ValueError(f"cell field {name!r}: expected shape ({self.n_cells},), got {value.shape}")
             fields[name] = ("cell", value)
         for name, (kind, _) in fields.items():
+            if not isinstance(name, str) or not name or "/" in name:
+                raise ValueError(f"field name {name!r}: expected a non-empty string without '/'")
             if name in self._functions and self._functions[name][0] != kind:
                 raise ValueError(f"field {name!r} was written as a {self._functions[name][0]} field before, "
                                  f"now given as a {kind} field")
@@ -241,3 +245,38 @@ def write_json(path, data) -> None:
         path.write_text(text + "\n")
     except OSError as err:
         raise OSError(f"cannot write {str(path)!r}: {err}") from err
+
+
+def sample_model(model, n_per_element=8):
+    """Sample every patch of a model into a polyline for output (strips are left out).
+
+    Returns (points (n, 3) reference positions, segments (m, 2), basis (n, n_nodes) sparse CSR matrix that maps
+    nodal values to the sampled points, cell_patch (m,) patch index of each segment).  A nodal field F
+    (n_nodes, k) is sampled as ``basis @ F``: e.g. the displacement ``basis @ U[:, :3]``.
+    """
+    from scipy.sparse import csr_matrix
+
+    from . import nurbs
+
+    pts, segs, rows, cols, vals, cell_patch = [], [], [], [], [], []
+    n0 = 0
+    for k, pt in enumerate(model.patches):
+        if pt.role == "strip":
+            continue
+        c = pt.curve
+        intervals, _ = nurbs.elements(c.knots, c.degree)
+        u = np.unique(np.concatenate([np.linspace(a, b, n_per_element + 1) for a, b in intervals]))
+        span, R = nurbs.nurbs_basis(c.knots, c.degree, c.weights, u, 0)
+        idx = span[:, None] - c.degree + np.arange(c.degree + 1)
+        rows.append(np.repeat(np.arange(len(u)) + n0, c.degree + 1))
+        cols.append(pt.nodes[idx].ravel())
+        vals.append(R[:, 0].ravel())
+        pts.append(R[:, 0, :, None].transpose(0, 2, 1) @ c.points[idx])
+        segs.append(np.c_[np.arange(len(u) - 1), np.arange(1, len(u))] + n0)
+        cell_patch.append(np.full(len(u) - 1, k))
+        n0 += len(u)
+    if not pts:
+        raise ValueError("the model has no patches to sample")
+    basis = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                       shape=(n0, model.n_nodes))
+    return (np.concatenate(pts)[:, 0], np.concatenate(segs), basis, np.concatenate(cell_patch))

@@ -24,7 +24,8 @@ class Problem:
     effects : effect set name, overriding the scene's (``None``: the scene's, or inferred).
     n_gauss : Gauss points per knot span (default p + 1).
     comm : MPI communicator.
-    prefix : PETSc options prefix of the linear solver (default MUMPS LU; e.g. ``-isofin_pc_type cholesky``).
+    prefix : PETSc options prefix of the linear solver (default MUMPS LU on the BAIJ tangent; override e.g.
+        ``-isofin_pc_factor_mat_solver_type umfpack``).
     """
 
     def __init__(self, scene, effects=None, n_gauss=None, comm=MPI.COMM_WORLD, prefix="isofin_"):
@@ -37,6 +38,7 @@ class Problem:
         self.comm = comm
         model = scene.model
         self.n_nodes = model.n_nodes
+        self.length_scale = float(max(np.ptp(model.X, axis=0).max(), np.finfo(float).tiny))
         self.groups = element_groups(model, n_gauss)
         for g in self.groups:
             if self.effects in ("planar", "torsion-free"):

@@ -23,13 +23,15 @@ class ConvergenceError(RuntimeError):
 class NewtonOptions:
     """Convergence and step control.
 
-    ``criterion="tight"`` (default, for verification): ‖R_free‖₂ ≤ rtol · max(‖f_int‖₂, ‖λ f_ext‖₂), or
-    below the round-off floor 1e3 · ε · ‖Σ|f_e|‖₂ of the assembled element forces.
+    ``criterion="tight"`` (default, for verification): ‖R_free‖₂ ≤ rtol · max(‖f_int‖₂, ‖loads‖₂), or
+    below the round-off floor 1e3 · ε · ‖Σ|f_e|‖₂ of the assembled element forces, or a last update
+    max|du| ≤ utol · (model size) once the residual has stalled at round-off.
     ``criterion="paper"``: the reference code's ratios (formulation.md §8): max|R_free| / ‖f_int‖₂ < 5e-3
     and max|du| / max|U − U_prev| < 1e-2 on translations, checked from the 2nd iteration on.
     """
 
     rtol: float = 1e-10
+    utol: float = 1e-12  # negligible update, relative to the model size (and in radians for twists)
     criterion: str = "tight"
     max_iter: int = 30
     max_cuts: int = 8
@@ -67,7 +69,10 @@ def _converged(problem, out, du, U, U_prev, lam, it, opt):
     if opt.criterion == "tight":
         scale = max(np.linalg.norm(out["f_int"]), out["load_norm"])
         floor = 1e3 * np.finfo(float).eps * np.linalg.norm(out["f_abs"])
-        return np.linalg.norm(r) <= max(opt.rtol * scale, floor)
+        if np.linalg.norm(r) <= max(opt.rtol * scale, floor):
+            return True
+        # at the round-off floor the residual stalls while the updates vanish: stop on a negligible update
+        return it >= 1 and np.abs(du).max() <= opt.utol * problem.length_scale
     if it < 1:
         return False
     tr = [i for i, c in enumerate(problem.comps) if c < 3]

@@ -168,6 +168,9 @@ def test_bad_input():
         asm.from_global_array(layout, np.zeros(7), b)
     with pytest.raises(ValueError, match="components"):
         asm.local_dofs(layout, [0], [2])
+    asm.finish_matrix(A)
+    with pytest.raises(ValueError, match="values"):
+        asm.apply_dirichlet(A, b, [0, 1, 2], values=[1.0, 2.0])
 
 
 def _mpirun():

@@ -114,7 +114,11 @@ def test_xdmf_bad_input(tmp_path, polylines):
         io.XDMFSeries(tmp_path / "a.xdmf", points[:, :2], segments, comm=MPI.COMM_SELF)
     with pytest.raises(ValueError, match="segments"):
         io.XDMFSeries(tmp_path / "a.xdmf", points, segments + 5, comm=MPI.COMM_SELF)
+    with pytest.raises(ValueError, match=".xdmf"):
+        io.XDMFSeries(tmp_path / "a.h5", points, segments, comm=MPI.COMM_SELF)
     series = io.XDMFSeries(tmp_path / "a.xdmf", points, segments, comm=MPI.COMM_SELF)
+    with pytest.raises(ValueError, match="field name 'a/b'"):
+        series.write(0.0, {"a/b": np.zeros(len(points))})
     with pytest.raises(ValueError, match="point field 'u'"):
         series.write(0.0, {"u": np.zeros((len(points), 2))})
     with pytest.raises(ValueError, match="cell field 'e'"):

@@ -2,7 +2,10 @@
 import numpy as np
 import pytest
 
-plot = pytest.importorskip("isofin_fx.plot", reason="pyvista/matplotlib missing (install the plot extras)")
+from isofin_fx import plot
+
+pytest.importorskip("pyvista", reason="pyvista missing (install the plot extras)")
+pytest.importorskip("matplotlib", reason="matplotlib missing (install the plot extras)")
 Image = pytest.importorskip("PIL.Image")
 
 

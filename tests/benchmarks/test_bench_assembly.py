@@ -6,7 +6,6 @@ Chain connectivity (consecutive elements share 5 nodes) as in one long degree-5 
 import numpy as np
 import pytest
 from mpi4py import MPI
-from petsc4py import PETSc
 
 from isofin_fx import assembly as asm
 
