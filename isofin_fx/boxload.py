@@ -1,0 +1,621 @@
+"""Box boundary conditions on fibre-network beam models, their post-processing, and a run driver.
+
+Modes (formulation.md §7).  Each face of the box [lo, hi] gets four prescribed values (u_x, u_y, u_z, θ)
+or "free"; ``S`` stands for ``max_strain × (box side along the face normal)``, scaled by the load factor:
+
+=====  ===================  ============  ==============  ============  ===================  ============
+mode   x1                   x0            y1              y0            z1                   z0
+=====  ===================  ============  ==============  ============  ===================  ============
+UAX    (S, 0, 0, 0)         (0, 0, 0, 0)  free            free          free                 free
+BIAX   (S, 0, 0, 0)         (0, 0, 0, 0)  (0, S, 0, 0)    (0, 0, 0, 0)  free                 free
+SSX    (0, S, 0, 0)         (0, 0, 0, 0)  free            free          free                 free
+PS     free                 free          (–, 0, –, 0)    (–, 0, –, 0)  (0, 0, S, 0)         (0, 0, 0, 0)
+=====  ===================  ============  ==============  ============  ===================  ============
+
+PS is the paper's orientation: z = 0 fixed, rollers on the y faces (u_y = 0, θ = 0), z = 1 displaced in z,
+x faces free.  The displaced faces are grips: zero transverse displacement and zero twist.  Only the face
+control points are constrained (pinned in bending, twist restrained), as in the reference code.
+
+Face membership is exact: a model node belongs to a face when its reference coordinate lies within
+``FACE_TOL`` (1e-9) × the largest box side of the face plane.  A node on an edge or corner belongs to
+every face it lies on; where those faces prescribe different values for one component, the face whose
+normal is that component wins (so a BIAX corner on x1 ∩ y1 moves by (S, S, 0)); any other conflict raises
+ValueError.  Each constrained DOF is *owned* by one face (the winner, else the first in the order x0, x1,
+y0, y1, z0, z1), and the reaction of a face is the sum of the internal forces f_int over the DOFs it owns
+(``Problem.reactions`` over its nodes when no node is shared).  With no external loads the reactions of
+all faces sum to −(residual on the free DOFs): the global balance of :func:`step_row`.
+
+Results of a converged step (:func:`step_row`): the force on every constrained face, the nominal stress
+σ/E = F/(A E) of each loaded face (A the face area of the reference box; for SSX the shear stress on x1),
+the energies of fibres (role "fibre" only, arcs and strips excluded, §9) by term and their fractions, the
+arc and strip energies, Newton iterations and times.
+
+Bridging fibres (§7): fibres whose two ends lie on two different constrained faces ("direct"), and chains
+of two fibres through one junction that join two different constrained faces ("two-fibre").  They are
+kept in the model (as in the reference code); each step reports the share of every loaded face's
+reaction carried by their face ends, and the stress with that share removed (``*_nobridge``).
+"""
+from __future__ import annotations
+
+import math
+import numbers
+import os
+import resource
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+
+from . import nurbs
+from .curves import evaluate
+from .junctions import NetworkModel
+from .kernels import element_kernel
+from .model import ROLES
+from .network import FACE_TOL
+from .problem import Problem
+from .scene import Scene
+from .solvers import ConvergenceError, NewtonOptions, solve
+
+__all__ = ["FACES", "MODES", "BoxLoad", "BoxRun", "face_nodes", "box_scene", "run_box_test",
+           "patch_forces", "patch_energies", "bridging_fibres", "Sampler", "transition_strain"]
+
+FACES = ("x0", "x1", "y0", "y1", "z0", "z1")
+_FACE_AXIS = {f: (i // 2, i % 2) for i, f in enumerate(FACES)}
+_S = "S"
+MODES = {
+    "UAX": {"x1": (_S, 0.0, 0.0, 0.0), "x0": (0.0, 0.0, 0.0, 0.0)},
+    "BIAX": {"x1": (_S, 0.0, 0.0, 0.0), "x0": (0.0, 0.0, 0.0, 0.0),
+             "y1": (0.0, _S, 0.0, 0.0), "y0": (0.0, 0.0, 0.0, 0.0)},
+    "SSX": {"x1": (0.0, _S, 0.0, 0.0), "x0": (0.0, 0.0, 0.0, 0.0)},
+    "PS": {"z1": (0.0, 0.0, _S, 0.0), "z0": (0.0, 0.0, 0.0, 0.0),
+           "y1": (None, 0.0, None, 0.0), "y0": (None, 0.0, None, 0.0)},
+}
+"""Prescribed (u_x, u_y, u_z, θ) per constrained face; None = free, "S" = max_strain × side."""
+
+_LOADED = {"UAX": [("x1", 0)], "BIAX": [("x1", 0), ("y1", 1)], "SSX": [("x1", 1)],
+           "PS": [("z1", 2), ("y1", 1)]}
+"""(face, component) of the stresses reported per mode: the driven faces, and PS's lateral y stress."""
+
+_COMP = "xyz"
+
+
+def _check_mode(mode):
+    if not isinstance(mode, str) or mode.upper() not in MODES:
+        raise ValueError(f"unknown box boundary-condition mode {mode!r}; expected one of {list(MODES)}")
+    return mode.upper()
+
+
+def _check_strain(max_strain):
+    if isinstance(max_strain, bool) or not isinstance(max_strain, numbers.Real) or \
+            not math.isfinite(max_strain):
+        raise ValueError(f"max_strain must be a finite number, got {max_strain!r}")
+    if max_strain == 0:
+        raise ValueError("max_strain must be non-zero")
+    return float(max_strain)
+
+
+def face_nodes(X, box_lo, box_hi, face, tol=FACE_TOL):
+    """Indices of the points X (n, 3) on ``face`` ("x0" … "z1") of the box: |X_a − plane| ≤ tol × the
+    largest box side.  ValueError for an unknown face name."""
+    if face not in _FACE_AXIS:
+        raise ValueError(f"unknown face {face!r}; expected one of {list(FACES)}")
+    lo, hi = np.asarray(box_lo, float), np.asarray(box_hi, float)
+    axis, side = _FACE_AXIS[face]
+    plane = hi[axis] if side else lo[axis]
+    return np.flatnonzero(np.abs(np.asarray(X)[:, axis] - plane) <= tol * float((hi - lo).max()))
+
+
+@dataclass
+class BoxLoad:
+    """Box boundary conditions of ``mode`` applied to a :class:`~isofin_fx.junctions.NetworkModel`.
+
+    Attributes: mode, max_strain, nm (NetworkModel), box_lo, box_hi, faces {face: node ids on it},
+    values {(node, comp): value at λ = 1}, owner {(node, comp): face}, loaded [(face, comp)], areas
+    {face: area}, scene (the :class:`~isofin_fx.scene.Scene`), bridges (see :func:`bridging_fibres`).
+    """
+
+    mode: str
+    max_strain: float
+    nm: NetworkModel
+    box_lo: np.ndarray
+    box_hi: np.ndarray
+    faces: dict
+    values: dict
+    owner: dict
+    loaded: list
+    areas: dict
+    scene: Scene
+    bridges: list = field(default_factory=list)
+
+    def strain(self, lam):
+        """Imposed (engineering or shear) strain at load factor λ."""
+        return lam * self.max_strain
+
+
+def box_scene(nm, mode="BIAX", max_strain=0.5, effects=None):
+    """:class:`BoxLoad` (with its Scene) of ``mode`` on the network model ``nm`` (see the module docstring).
+
+    Raises ValueError for an unknown mode, a non-finite or zero strain, a constrained face without nodes,
+    conflicting prescriptions at an edge node, or a connected part of the model with fewer than two
+    constrained nodes (a rigid-body mechanism that makes the tangent singular).
+    """
+    if not isinstance(nm, NetworkModel):
+        raise ValueError(f"expected a NetworkModel (junctions.build_model), got {type(nm).__name__}")
+    mode = _check_mode(mode)
+    max_strain = _check_strain(max_strain)
+    model = nm.model
+    lo, hi = nm.network.box_lo, nm.network.box_hi
+    side = hi - lo
+    table = MODES[mode]
+    faces = {f: face_nodes(model.X, lo, hi, f) for f in FACES}
+    for f in table:
+        if len(faces[f]) == 0:
+            raise ValueError(f"mode {mode}: face {f} has no nodes to constrain")
+    # collect prescriptions per (node, comp)
+    prescr = {}
+    for f in FACES:
+        if f not in table:
+            continue
+        axis = _FACE_AXIS[f][0]
+        for c, v in enumerate(table[f]):
+            if v is None:
+                continue
+            val = max_strain * float(side[axis]) if v == _S else float(v)
+            for node in faces[f].tolist():
+                prescr.setdefault((node, c), []).append((f, val))
+    values, owner = {}, {}
+    for (node, c), lst in prescr.items():
+        vals = {v for _, v in lst}
+        if len(vals) == 1:
+            values[(node, c)], owner[(node, c)] = lst[0][1], lst[0][0]
+            normal = [(f, v) for f, v in lst if _FACE_AXIS[f][0] == c]
+            if normal:
+                owner[(node, c)] = normal[0][0]
+            continue
+        normal = [(f, v) for f, v in lst if _FACE_AXIS[f][0] == c]
+        if len(normal) != 1:
+            raise ValueError(f"mode {mode}: node {node} lies on faces {[f for f, _ in lst]} whose prescribed "
+                             f"{_COMP[c] if c < 3 else 'twist'} values {sorted(vals)} conflict")
+        owner[(node, c)], values[(node, c)] = normal[0]
+    _check_supported(nm, {n for n, _ in values})
+    scene = Scene(model, effects=effects)
+    by_node = {}
+    for (node, c), v in values.items():
+        by_node.setdefault(node, []).append((c, v))
+    for node, cv in by_node.items():
+        scene.fix(node, [c for c, _ in cv], [v for _, v in cv])
+    areas = {f: float(np.prod(np.delete(side, _FACE_AXIS[f][0]))) for f in FACES}
+    bl = BoxLoad(mode, max_strain, nm, lo.copy(), hi.copy(), faces, values, owner, list(_LOADED[mode]),
+                 areas, scene)
+    bl.bridges = bridging_fibres(nm, bl)
+    return bl
+
+
+def _components(model):
+    """Connected components of the model's node graph (patches connect their nodes): (n_nodes,) labels."""
+    rows, cols = [], []
+    for p in model.patches:
+        rows.append(p.nodes[:-1])
+        cols.append(p.nodes[1:])
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    g = sp.coo_matrix((np.ones(len(r)), (r, c)), shape=(model.n_nodes,) * 2)
+    return sp.csgraph.connected_components(g, directed=False)[1]
+
+
+def _check_supported(nm, constrained):
+    label = _components(nm.model)
+    counts = np.bincount(label[list(constrained)], minlength=label.max() + 1) if constrained else \
+        np.zeros(label.max() + 1, int)
+    bad = np.flatnonzero(counts < 2)
+    if len(bad):
+        fibres = sorted({int(nm.model.patches[p].fibre) for p in nm.fibre_patch
+                         if label[nm.model.patches[p].nodes[0]] in set(bad.tolist())})
+        raise ValueError(f"{len(bad)} connected part(s) of the model have fewer than 2 constrained nodes "
+                         f"(a mechanism; fibres {fibres[:20]}{'…' if len(fibres) > 20 else ''}); remove them "
+                         "from the network or choose another mode")
+
+
+def bridging_fibres(nm, bl):
+    """Fibres that join two different constrained faces: a list of dicts with kind ("direct": one fibre
+    with both ends on constrained faces; "two-fibre": two fibres through one junction), fibres (ids),
+    faces (the two faces), ends [(fibre, model node on the face)], length (sum of straight lengths)."""
+    face_of = {}
+    for f in MODES[bl.mode]:
+        for n in bl.faces[f].tolist():
+            face_of.setdefault(n, f)
+    ends = nm.fibre_ends
+    L = nm.network.fibre_lengths
+    out = []
+    on = [(face_of.get(int(a)), face_of.get(int(b))) for a, b in ends]
+    for i, (fa, fb) in enumerate(on):
+        if fa and fb and fa != fb:
+            out.append(dict(kind="direct", fibres=[i], faces=[fa, fb],
+                            ends=[(i, int(ends[i, 0])), (i, int(ends[i, 1]))], length=float(L[i])))
+    for jn in nm.junctions:
+        tips = []
+        for i in jn.fibres:
+            fa, fb = on[i]
+            # the face end of a fibre at this junction (its other end)
+            if nm.network.fibres[i, 0] == jn.node and fb:
+                tips.append((i, fb, int(ends[i, 1])))
+            elif nm.network.fibres[i, 1] == jn.node and fa:
+                tips.append((i, fa, int(ends[i, 0])))
+        for a in range(len(tips)):
+            for b in range(a + 1, len(tips)):
+                (i, fi, ni), (k, fk, nk) = tips[a], tips[b]
+                if fi != fk:
+                    out.append(dict(kind="two-fibre", fibres=[i, k], faces=[fi, fk], ends=[(i, ni), (k, nk)],
+                                    length=float(L[i] + L[k]), junction=int(jn.node)))
+    return out
+
+
+# ------------------------------------------------------------------------------------------------------------
+# per-patch evaluations (element kernel on subsets of the problem's element groups)
+# ------------------------------------------------------------------------------------------------------------
+
+def patch_forces(problem, U, patches):
+    """Internal forces (n_nodes, 4) of the elements of ``patches`` only, at state U (zeros on components
+    that are not DOFs).  Summed over all of ``patches``."""
+    patches = np.asarray(sorted(set(int(p) for p in patches)), dtype=np.int64)
+    X = problem.scene.model.X
+    U = np.ascontiguousarray(U, dtype=float)
+    out = np.zeros((problem.n_nodes, problem.bs))
+    for g in problem.groups:
+        sel = np.flatnonzero(np.isin(g.patch, patches))
+        if len(sel) == 0:
+            continue
+        nen = g.cells.shape[1]
+        nd = problem.bs * nen
+        Fe = np.zeros((len(sel), nd))
+        En = np.zeros((len(sel), 3))
+        take = lambda a: np.ascontiguousarray(a[sel])  # noqa: E731
+        element_kernel(X, U, take(g.cells), take(g.sign), take(g.R), take(g.wq), take(g.Q), take(g.nA),
+                       take(g.Mr), take(g.coef), problem.comps, 1, np.zeros((1, 1, 1)), Fe, En)
+        idx = g.cells[sel]
+        np.add.at(out, idx, Fe.reshape(len(sel), nen, problem.bs))
+    full = np.zeros((problem.n_nodes, 4))
+    full[:, problem.comps] = out
+    return full
+
+
+def patch_energies(problem, U):
+    """Energies by element: list per problem group of (n_el, 3) (membrane, bending, torsion) at U."""
+    X = problem.scene.model.X
+    U = np.ascontiguousarray(U, dtype=float)
+    out = []
+    for g in problem.groups:
+        En = np.zeros((len(g.cells), 3))
+        element_kernel(X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.coef, problem.comps, 0,
+                       np.zeros((1, 1, 1)), np.zeros((1, 1)), En)
+        out.append(En)
+    return out
+
+
+# ------------------------------------------------------------------------------------------------------------
+# step results
+# ------------------------------------------------------------------------------------------------------------
+
+def face_forces(bl, problem, f_int):
+    """{face: (4,) force} of every constrained face: Σ f_int over the DOFs the face owns (x, y, z, torque)."""
+    f = np.zeros((problem.n_nodes, 4))
+    f[:, problem.comps] = np.asarray(f_int).reshape(problem.n_nodes, problem.bs)
+    out = {face: np.zeros(4) for face in MODES[bl.mode]}
+    for (node, c), face in bl.owner.items():
+        out[face][c] += f[node, c]
+    return out
+
+
+def step_columns(bl):
+    cols = ["step", "lam", "strain"]
+    for face in MODES[bl.mode]:
+        cols += [f"F_{face}_{a}" for a in _COMP]
+    for face, c in bl.loaded:
+        cols += [f"sigma_{face}_{_COMP[c]}_over_E", f"sigma_{face}_{_COMP[c]}_nobridge_over_E",
+                 f"bridge_share_{face}_{_COMP[c]}", f"bridge2_share_{face}_{_COMP[c]}"]
+    cols += ["balance_rel", "E_fibre_membrane", "E_fibre_bending", "E_fibre_torsion", "frac_membrane",
+             "frac_bending", "frac_torsion", "E_arc", "E_strip", "iterations", "residual", "seconds",
+             "t_kernel_assembly", "t_solve"]
+    return cols
+
+
+def step_row(bl, problem, res):
+    """CSV row (dict) of one converged :class:`~isofin_fx.solvers.StepResult` (see :func:`step_columns`)."""
+    E = bl.nm.material.E
+    F = face_forces(bl, problem, res.f_int)
+    row = dict(step=res.step, lam=res.lam, strain=bl.strain(res.lam))
+    for face, v in F.items():
+        for a in range(3):
+            row[f"F_{face}_{_COMP[a]}"] = v[a]
+    total = sum(v[:3] for v in F.values())
+    scale = max(max(np.abs(v[:3]).max() for v in F.values()), 1e-300)
+    row["balance_rel"] = float(np.abs(total).max() / scale)
+    shares = _bridge_shares(bl, problem, res, F)
+    for face, c in bl.loaded:
+        key = f"{face}_{_COMP[c]}"
+        sig = F[face][c] / (bl.areas[face] * E)
+        row[f"sigma_{key}_over_E"] = sig
+        row[f"sigma_{key}_nobridge_over_E"] = sig * (1.0 - shares["direct"][(face, c)])
+        row[f"bridge_share_{key}"] = shares["direct"][(face, c)]
+        row[f"bridge2_share_{key}"] = shares["two-fibre"][(face, c)]
+    e = np.asarray(res.energy)
+    ef = e[ROLES.index("fibre")]
+    tot = ef.sum()
+    row.update(E_fibre_membrane=ef[0], E_fibre_bending=ef[1], E_fibre_torsion=ef[2],
+               frac_membrane=ef[0] / tot if tot > 0 else math.nan,
+               frac_bending=ef[1] / tot if tot > 0 else math.nan,
+               frac_torsion=ef[2] / tot if tot > 0 else math.nan,
+               E_arc=e[ROLES.index("arc")].sum(), E_strip=e[ROLES.index("strip")].sum(),
+               iterations=res.iterations, residual=res.residuals[-1] if res.residuals else 0.0,
+               seconds=res.seconds, t_kernel_assembly=res.timings.get("kernel_assembly", 0.0),
+               t_solve=res.timings.get("solve", 0.0))
+    return row
+
+
+def _bridge_shares(bl, problem, res, F):
+    """{kind: {(face, comp): share}}: the part of each loaded face's reaction carried by the face ends of
+    the bridging fibres of that kind (their own element forces at their face nodes)."""
+    out = {}
+    for kind in ("direct", "two-fibre"):
+        br = [b for b in bl.bridges if b["kind"] == kind]
+        shares = {fc: 0.0 for fc in bl.loaded}
+        if br and res.step > 0:
+            fibres = {i for b in br for i in b["fibres"]}
+            pf = patch_forces(problem, res.U, [bl.nm.fibre_patch[i] for i in fibres])
+            for face, c in bl.loaded:
+                nodes = {n for b in br for (_, n) in b["ends"] if bl.owner.get((n, c)) == face}
+                own = float(sum(pf[n, c] for n in nodes))
+                shares[(face, c)] = own / F[face][c] if F[face][c] != 0 else 0.0
+        out[kind] = shares
+    return out
+
+
+def transition_strain(strain, frac_membrane, level=0.5):
+    """First strain at which the membrane fraction exceeds ``level`` (linear interpolation between steps),
+    or None if it never does."""
+    s, f = np.asarray(strain, float), np.asarray(frac_membrane, float)
+    ok = np.isfinite(f)
+    s, f = s[ok], f[ok]
+    above = np.flatnonzero(f > level)
+    if len(above) == 0:
+        return None
+    k = int(above[0])
+    if k == 0:
+        return float(s[0])
+    return float(s[k - 1] + (level - f[k - 1]) * (s[k] - s[k - 1]) / (f[k] - f[k - 1]))
+
+
+# ------------------------------------------------------------------------------------------------------------
+# sampled polyline of the model (XDMF, pictures)
+# ------------------------------------------------------------------------------------------------------------
+
+class Sampler:
+    """Every patch sampled at ``per_element`` segments per knot span into one polyline.
+
+    points (n, 3) reference positions; segments (m, 2); S (n, n_nodes) sparse: sampled value = S @ nodal
+    translation; St: the same with the patch's twist signs (twist ψ = St @ θ); cell data role, fibre, patch,
+    element (row of the element in its problem group, for energy densities) per segment.
+    """
+
+    def __init__(self, model, per_element=8, roles=ROLES):
+        rows, cols, vals, tvals = [], [], [], []
+        segs, role, fibre, patch, elem = [], [], [], [], []
+        n = 0
+        self._elem_keys = []
+        for pid, pt in enumerate(model.patches):
+            if pt.role not in roles:
+                continue
+            c = pt.curve
+            p = c.degree
+            spans, first = nurbs.elements(c.knots, p)
+            t = np.linspace(0.0, 1.0, per_element + 1)
+            u = (spans[:, :1] + (spans[:, 1:] - spans[:, :1]) * t).ravel()
+            u = np.concatenate([u[:1], u.reshape(len(spans), -1)[:, 1:].ravel()])
+            span, R = nurbs.nurbs_basis(c.knots, p, c.weights, u, 0)
+            local = span[:, None] - p + np.arange(p + 1)
+            g = nurbs.greville(c.knots, p)
+            d = evaluate(c, g, nder=1)[:, 1]
+            sgn = np.where(np.einsum("ik,ik->i", d, model.directions[pt.nodes]) >= 0.0, 1.0, -1.0)
+            k = len(u)
+            rows.append(np.repeat(np.arange(n, n + k), p + 1))
+            cols.append(pt.nodes[local].ravel())
+            vals.append(R[:, 0].ravel())
+            tvals.append((R[:, 0] * sgn[local]).ravel())
+            ne = len(spans)
+            s = np.arange(n, n + k - 1)
+            segs.append(np.stack([s, s + 1], axis=1))
+            role.append(np.full(k - 1, ROLES.index(pt.role)))
+            fibre.append(np.full(k - 1, pt.fibre))
+            patch.append(np.full(k - 1, pid))
+            elem.append(np.repeat(np.arange(ne), per_element))
+            n += k
+        shape = (n, model.n_nodes)
+        r, cidx = np.concatenate(rows), np.concatenate(cols)
+        self.S = sp.csr_matrix((np.concatenate(vals), (r, cidx)), shape=shape)
+        self.St = sp.csr_matrix((np.concatenate(tvals), (r, cidx)), shape=shape)
+        self.points = self.S @ model.X
+        self.segments = np.concatenate(segs).astype(np.int64)
+        self.role = np.concatenate(role).astype(float)
+        self.fibre = np.concatenate(fibre).astype(float)
+        self.patch = np.concatenate(patch)
+        self.element = np.concatenate(elem)
+
+    def displacement(self, U):
+        return self.S @ np.asarray(U)[:, :3]
+
+    def twist(self, U):
+        return self.St @ np.asarray(U)[:, 3]
+
+    def energy_density(self, problem, U):
+        """(m, 3) energy per reference length (membrane, bending, torsion) of the element of each segment."""
+        if getattr(self, "_bound", None) is not problem:
+            patch = np.concatenate([g.patch for g in problem.groups])
+            order = np.argsort(patch, kind="stable")  # elements of a patch are contiguous, in span order
+            local = np.empty(len(patch), dtype=np.int64)
+            first = np.searchsorted(patch[order], patch[order])
+            local[order] = np.arange(len(patch)) - first
+            lookup = {(int(p), int(l)): k for k, (p, l) in enumerate(zip(patch, local))}
+            self._seg_elem = np.array([lookup[(int(p), int(e))] for p, e in zip(self.patch, self.element)])
+            self._length = np.concatenate([(g.wq * g.nA).sum(axis=1) for g in problem.groups])
+            self._bound = problem
+        En = np.concatenate(patch_energies(problem, U))
+        return (En / self._length[:, None])[self._seg_elem]
+
+
+# ------------------------------------------------------------------------------------------------------------
+# driver
+# ------------------------------------------------------------------------------------------------------------
+
+@dataclass
+class BoxRun:
+    """Outcome of :func:`run_box_test`: rows (list of step dicts), columns, summary (dict), the BoxLoad,
+    the Problem, the StepResults, and ``error`` (the ConvergenceError report if the run stopped early)."""
+
+    rows: list
+    columns: list
+    summary: dict
+    load: BoxLoad
+    problem: Problem
+    results: list
+    error: dict = None
+
+    def column(self, name):
+        return np.array([r[name] for r in self.rows], dtype=float)
+
+
+def _peak_rss_mb():
+    kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return kb / 1024.0 if sys.platform != "darwin" else kb / 2**20
+
+
+def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, name="run", options=None,
+                 progress=True, xdmf=True, xdmf_every=1, energy_density=True, effects=None, stream=None):
+    """Run a box test on ``nm`` and write its results.
+
+    Load stepping with ``solvers.solve`` (``n_steps`` nominal increments to ``max_strain``; cut-backs as
+    in NewtonOptions).  Each converged step is appended to ``out_dir/name.csv`` (one flushed row per
+    step, columns :func:`step_columns`) and, if ``xdmf``, every ``xdmf_every``-th step (and the last) to
+    the XDMF series ``out_dir/name.xdmf`` (every patch sampled at 8 segments per element; point fields
+    displacement (3) and twist; cell fields role (0 beam, 1 fibre, 2 arc, 3 strip), fibre id, and the
+    energy densities per reference length by term if ``energy_density``); a progress line per step goes to
+    ``stream`` (stdout) when ``progress``.  With ``out_dir=None`` nothing is written.
+
+    Returns a :class:`BoxRun`; a step that fails after every cut-back ends the run early (its report is
+    in ``BoxRun.error`` and in the summary), every finished step is kept.
+    """
+    if isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral) or n_steps < 1:
+        raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
+    if isinstance(xdmf_every, bool) or not isinstance(xdmf_every, numbers.Integral) or xdmf_every < 1:
+        raise ValueError(f"xdmf_every must be an integer >= 1, got {xdmf_every!r}")
+    stream = stream or sys.stdout
+    t_start = time.perf_counter()
+    bl = box_scene(nm, mode, max_strain, effects=effects)
+    t0 = time.perf_counter()
+    problem = Problem(bl.scene)
+    t_setup = time.perf_counter() - t0
+    cols = step_columns(bl)
+    rows = []
+    table = series = sampler = None
+    if out_dir is not None:
+        from .io import StepTable, XDMFSeries
+        out_dir = Path(out_dir)
+        table = StepTable(out_dir / f"{name}.csv", cols)
+        if xdmf:
+            sampler = Sampler(nm.model)
+            series = XDMFSeries(out_dir / f"{name}.xdmf", sampler.points, sampler.segments)
+    t_write = [0.0]
+    last = [None]
+
+    def write_xdmf(res):
+        t = time.perf_counter()
+        cf = dict(role=sampler.role, fibre=sampler.fibre)
+        if energy_density:
+            ed = sampler.energy_density(problem, res.U)
+            cf.update(energy_membrane=ed[:, 0], energy_bending=ed[:, 1], energy_torsion=ed[:, 2])
+        series.write(bl.strain(res.lam), dict(displacement=sampler.displacement(res.U),
+                                              twist=sampler.twist(res.U)), cf)
+        t_write[0] += time.perf_counter() - t
+
+    def callback(res):
+        row = step_row(bl, problem, res)
+        rows.append(row)
+        last[0] = res
+        if table is not None:
+            t = time.perf_counter()
+            table.append(row)
+            t_write[0] += time.perf_counter() - t
+        if series is not None and (res.step % xdmf_every == 0):
+            write_xdmf(res)
+        if progress:
+            sig = "  ".join(f"σ{_COMP[c]}/E={row[f'sigma_{f}_{_COMP[c]}_over_E']:.3e}" for f, c in bl.loaded)
+            print(f"[{name}] step {res.step:3d}  strain {100 * row['strain']:6.2f}%  {sig}  "
+                  f"mem/ben/tor {row['frac_membrane']:.3f}/{row['frac_bending']:.3f}/{row['frac_torsion']:.3f}"
+                  f"  its {res.iterations:2d}  {res.seconds:6.2f}s", file=stream, flush=True)
+
+    error = None
+    results = []
+    try:
+        results = solve(problem, n_steps=n_steps, options=options or NewtonOptions(), callback=callback)
+    except ConvergenceError as err:
+        error = dict(err.report)
+        if progress:
+            print(f"[{name}] stopped: {err}", file=stream, flush=True)
+    if series is not None and last[0] is not None and last[0].step % xdmf_every != 0:
+        write_xdmf(last[0])
+    wall = time.perf_counter() - t_start
+    summary = summarise(bl, problem, rows, wall, t_setup, t_write[0], error)
+    if out_dir is not None:
+        from .io import write_json
+        write_json(Path(out_dir) / f"{name}_summary.json", summary)
+    return BoxRun(rows, cols, summary, bl, problem, results, error)
+
+
+def _interp(strain, y, at):
+    s, y = np.asarray(strain, float), np.asarray(y, float)
+    if len(s) == 0 or at > s.max() * (1 + 1e-12) or at < s.min():
+        return None
+    return float(np.interp(at, s, y))
+
+
+def summarise(bl, problem, rows, wall, t_setup=0.0, t_write=0.0, error=None):
+    """Summary dict of a run (strains in absolute units, e.g. 0.1 = 10 %)."""
+    strain = np.array([r["strain"] for r in rows])
+    steps = rows[1:]
+    its = np.array([r["iterations"] for r in steps], dtype=float)
+    tk = sum(r["t_kernel_assembly"] for r in steps)
+    ts = sum(r["t_solve"] for r in steps)
+    n_it = int(its.sum())
+    n_eval = n_it + len(steps)  # one more evaluation than solves per step
+    out = dict(mode=bl.mode, max_strain=bl.max_strain, n_dofs=int(problem.n_dofs), effects=problem.effects,
+               n_nodes=int(problem.n_nodes), counts=bl.nm.counts, radius=bl.nm.radius, E=bl.nm.material.E,
+               nu=bl.nm.material.nu, degree=bl.nm.degree, h=bl.nm.h,
+               undulation=None if bl.nm.undulation is None else dict(
+                   amplitude=bl.nm.undulation.amplitude, relative=bl.nm.undulation.relative,
+                   seed=bl.nm.undulation.seed),
+               face_nodes={f: int(len(bl.faces[f])) for f in MODES[bl.mode]},
+               n_steps_converged=len(steps), final_strain=float(strain[-1]) if len(strain) else 0.0,
+               newton_iterations=n_it, iterations_per_step=float(its.mean()) if len(its) else None,
+               max_iterations=int(its.max()) if len(its) else None,
+               wall_time=wall, setup_time=t_setup, write_time=t_write,
+               time_kernel_assembly=tk, time_solve=ts,
+               time_per_iteration_kernel_assembly=tk / max(n_eval, 1),
+               time_per_iteration_solve=ts / max(n_it, 1),
+               peak_rss_mb=_peak_rss_mb(),
+               max_balance_rel=float(max((r["balance_rel"] for r in steps), default=0.0)),
+               bridges=[{k: v for k, v in b.items()} for b in bl.bridges],
+               error=error)
+    if len(steps):
+        fm = [r["frac_membrane"] for r in rows]
+        out["transition_strain"] = transition_strain(strain, fm)
+        for face, c in bl.loaded:
+            key = f"sigma_{face}_{_COMP[c]}_over_E"
+            out[key] = {f"{int(round(100 * a))}%": _interp(strain, [r[key] for r in rows], a)
+                        for a in (0.02, 0.05, 0.1, 0.2, 0.5)}
+            sh = [abs(r[f"bridge_share_{face}_{_COMP[c]}"]) for r in steps]
+            out[f"max_bridge_share_{face}_{_COMP[c]}"] = float(max(sh)) if sh else 0.0
+        out["fractions_at"] = {f"{int(round(100 * a))}%": {t: _interp(strain, [r[f"frac_{t}"] for r in rows], a)
+                                                          for t in ("membrane", "bending", "torsion")}
+                               for a in (0.005, 0.02, 0.05, 0.1, 0.2, 0.5)}
+    return out
