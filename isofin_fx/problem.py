@@ -29,6 +29,8 @@ class Problem:
     """
 
     def __init__(self, scene, effects=None, n_gauss=None, comm=MPI.COMM_WORLD, prefix="isofin_"):
+        if not scene.model.patches:
+            raise ValueError("the model has no patches")
         if effects is not None:
             scene.effects = effects
         self.scene = scene
@@ -205,6 +207,64 @@ class Problem:
             owned = (loc >= 0) & (loc < self.layout.n_owned)
             self._fixed_loc = (loc[owned] * self.bs + comp[owned]).astype(np.int32)
         return self._fixed_loc
+
+    def free_rigid_modes(self):
+        """Rigid-body modes that no support restrains, per connected piece of the model, as readable names.
+
+        For each piece (nodes connected through elements) the linearised rigid motions — translations and
+        rotations ω × (X − c) about the centre c of the piece's supported nodes (with the twist ω·d at each node) available in the effect set — are restricted to
+        the constrained DOFs; a null space there is a free mode, which would make the tangent singular.
+        Returns a list of strings such as ``"piece 0 (nodes 0-23): rotation about z"`` (empty: supported).
+        """
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        cells = [g.cells for g in self.groups]
+        r = np.concatenate([np.repeat(c[:, :1], c.shape[1], axis=1).ravel() for c in cells])
+        c_ = np.concatenate([c.ravel() for c in cells])
+        n_pieces, label = connected_components(coo_matrix((np.ones(len(r)), (r, c_)),
+                                                          shape=(self.n_nodes,) * 2), directed=False)
+        X, D = self.scene.model.X, self.scene.model.directions
+        fixed = np.zeros(self.n_dofs, bool)
+        fixed[self.fixed] = True
+        planar = self.effects == "planar"
+        names = ["translation along x", "translation along y"] + ([] if planar else ["translation along z"])
+        axes = [np.array([0.0, 0, 1])] if planar else list(np.eye(3))
+        names += [f"rotation about {'xyz'[np.argmax(a)]}" for a in axes]
+        out = []
+        for k in range(n_pieces):
+            nodes = np.flatnonzero(label == k)
+            held = nodes[fixed.reshape(self.n_nodes, self.bs)[nodes].any(axis=1)]
+            ctr = X[held if len(held) else nodes].mean(axis=0)  # rotations about the supports' centre
+            modes = []
+            for i in range(len(names) - len(axes)):
+                U = np.zeros((self.n_nodes, 4))
+                U[nodes, i] = 1.0
+                modes.append(self.dofs(U))
+            for a in axes:
+                U = np.zeros((self.n_nodes, 4))
+                U[nodes, :3] = np.cross(a, X[nodes] - ctr)
+                U[nodes, 3] = D[nodes] @ a
+                modes.append(self.dofs(U))
+            R = np.array(modes).T[fixed]
+            if R.shape[0] == 0:
+                free = list(range(len(names)))
+            else:
+                sv, vt = np.linalg.svd(R, full_matrices=True)[1:]
+                sv = np.r_[sv, np.zeros(len(names) - len(sv))]
+                null = vt[sv <= 1e-10 * max(sv.max(), 1.0)]
+                free = sorted({int(np.argmax(np.abs(v))) for v in null})
+            if free:
+                out.append(f"piece {k} (nodes {nodes.min()}-{nodes.max()}, {len(nodes)} nodes): "
+                           + ", ".join(names[i] for i in free))
+        return out
+
+    def check_supported(self):
+        """Raise ValueError naming the free rigid-body modes, if any (see :meth:`free_rigid_modes`)."""
+        free = self.free_rigid_modes()
+        if free:
+            raise ValueError("unsupported structure, the tangent would be singular; free rigid-body modes: "
+                             + "; ".join(free[:5]) + (f" (and {len(free) - 5} more pieces)" if len(free) > 5 else ""))
 
     def reactions(self, f_int, nodes):
         """Sum of the internal forces over ``nodes``: (4,) (x, y, z, twist torque; 0 where not a DOF)."""

@@ -147,6 +147,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
     opt = options or NewtonOptions()
     if n_steps < 1:
         raise ValueError(f"n_steps must be >= 1, got {n_steps}")
+    problem.check_supported()
     U = np.zeros((problem.n_nodes, 4)) if U0 is None else np.array(U0, dtype=float)
     out = problem.evaluate(problem.impose(U, lam0), lam0, order=1)
     results = [StepResult(0, lam0, problem.impose(U, lam0), 0, [], out["energy"], out["external"],
@@ -201,6 +202,7 @@ def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf
         raise ValueError("arc-length control needs a load (the scene has none)")
     if problem.scene.moments:
         raise ValueError("arc-length control supports nodal loads only")
+    problem.check_supported()
     U = np.zeros((problem.n_nodes, 4)) if U0 is None else np.array(U0, dtype=float)
     out = problem.evaluate(U, 0.0, order=1)
     results = [StepResult(0, 0.0, U, 0, [], out["energy"], out["external"], out["f_int"], 0.0)]
