@@ -13,7 +13,7 @@ from . import curves
 from .model import Material, Model, Section, circular_section, rectangular_section
 from .problem import Problem
 from .scene import Scene
-from .solvers import NewtonOptions, solve
+from .solvers import NewtonOptions, arc_length, solve
 
 
 def straight_patch(L, degree, n_elements, direction=(1.0, 0.0, 0.0)):
@@ -164,6 +164,25 @@ def run_arch(n_steps=59, **kw):
                 path_err=(np.abs(np.interp(ARCH_PATH[:, 0], v, lam) - ARCH_PATH[:, 1]) / ARCH_PATH[:, 1]).tolist(),
                 iterations=[r.iterations for r in res[1:]], dofs=pb.n_dofs, effects=pb.effects,
                 seconds=time.perf_counter() - t0, results=res, problem=pb)
+
+
+def run_arch_arc_length(ds=15.0, v_stop=1.19, max_steps=200):
+    """The same arch under a dead crown load (P R²/EI = λ) traced by Crisfield's arc-length method through
+    the limit point until the crown has moved ``v_stop``·R."""
+    s, crown = arch_scene()
+    R, EI = 100.0, 1e6
+    s.prescribed.pop((crown, 1))
+    s.load(crown, (1,), -EI / R**2)
+    t0 = time.perf_counter()
+    pb = Problem(s)
+    res = arc_length(pb, ds=ds, n_steps=max_steps, stop=lambda r: -r.U[crown, 1] / R > v_stop)
+    v = np.array([-r.U[crown, 1] / R for r in res])
+    lam = np.array([r.lam for r in res])
+    k = int(np.clip(np.argmax(lam), 1, len(lam) - 2))
+    a, b, c = np.polyfit(v[k - 1:k + 2], lam[k - 1:k + 2], 2)
+    return dict(v=v.tolist(), lam=lam.tolist(), limit_load=float(c - b * b / (4 * a)),
+                path_err=(np.abs(np.interp(ARCH_PATH[:, 0], v, lam) - ARCH_PATH[:, 1]) / ARCH_PATH[:, 1]).tolist(),
+                iterations=[r.iterations for r in res[1:]], dofs=pb.n_dofs, seconds=time.perf_counter() - t0)
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -223,6 +223,7 @@ def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf
             lam_k = lam + dlam
             u = u0 + du
             hist = []
+            corr = du
             for it in range(opt.max_iter + 1):
                 Uk = problem.nodal(u, results[-1].U)
                 out = problem.evaluate(Uk, lam_k, order=2)
@@ -230,7 +231,7 @@ def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf
                 if not np.isfinite(rn):
                     raise FloatingPointError("residual is NaN/inf")
                 hist.append(rn)
-                if it > 0 and _converged(problem, out, np.zeros_like(u), Uk, results[-1].U, lam_k, it, opt):
+                if it > 0 and _converged(problem, out, corr, Uk, results[-1].U, lam_k, it, opt):
                     break
                 if it == opt.max_iter:
                     raise FloatingPointError("no convergence")
@@ -244,6 +245,7 @@ def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf
                 roots = ((-b_ + np.sqrt(disc)) / (2 * a_), (-b_ - np.sqrt(disc)) / (2 * a_))
                 cand = [du + dur + r * dut for r in roots]
                 k = int(np.argmax([c @ du for c in cand]))  # the root that keeps going forward
+                corr = cand[k] - du
                 du, lam_k = cand[k], lam_k + roots[k]
                 u = u0 + du
         except FloatingPointError as err:

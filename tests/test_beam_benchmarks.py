@@ -54,6 +54,15 @@ def test_arch_snap_through_past_limit_point():
     assert r["effects"] == "planar"
 
 
+def test_arch_arc_length_through_limit_point():
+    """Load control of the same arch with Crisfield's arc-length method: through the limit point (λ falls
+    after it), limit load within 0.5 % of 8.973, tabulated path points within 1 %."""
+    r = B.run_arch_arc_length()
+    assert r["limit_load"] == pytest.approx(B.ARCH_LIMIT, rel=5e-3)
+    assert max(r["path_err"]) <= 0.01
+    assert r["lam"][-1] < 0.95 * max(r["lam"]) and r["v"][-1] > 1.18
+
+
 @pytest.mark.parametrize("alpha", [20, 45, 60])
 def test_elastica_beyond_buckling(alpha):
     """Compressed cantilever (EA L²/EI = 4e6) at the tabulated tip position: P/P_cr within 1e-3 of the
