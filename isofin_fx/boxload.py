@@ -33,7 +33,9 @@ arc and strip energies, Newton iterations and times.
 Bridging fibres (§7): fibres whose two ends lie on two different constrained faces ("direct"), and chains
 of two fibres through one junction that join two different constrained faces ("two-fibre").  They are
 kept in the model (as in the reference code); each step reports the share of every loaded face's
-reaction carried by their face ends, and the stress with that share removed (``*_nobridge``).
+reaction carried by their face ends (``bridge_share_*`` direct, ``bridge2_share_*`` two-fibre), and the
+stress with both shares removed (``*_nobridge``: an estimate of what the rest of the network carries at
+the grip, not a re-solve without them; ``NetworkModel.rebuild(exclude_fibres=...)`` gives that).
 """
 from __future__ import annotations
 
@@ -59,7 +61,7 @@ from .problem import Problem
 from .scene import Scene
 from .solvers import ConvergenceError, NewtonOptions, solve
 
-__all__ = ["FACES", "MODES", "BoxLoad", "BoxRun", "face_nodes", "box_scene", "run_box_test",
+__all__ = ["FACES", "MODES", "BoxLoad", "BoxRun", "face_nodes", "box_scene", "run_box_test", "unsupported_fibres",
            "patch_forces", "patch_energies", "bridging_fibres", "Sampler", "transition_strain"]
 
 FACES = ("x0", "x1", "y0", "y1", "z0", "z1")
@@ -114,7 +116,8 @@ class BoxLoad:
 
     Attributes: mode, max_strain, nm (NetworkModel), box_lo, box_hi, faces {face: node ids on it},
     values {(node, comp): value at λ = 1}, owner {(node, comp): face}, loaded [(face, comp)], areas
-    {face: area}, scene (the :class:`~isofin_fx.scene.Scene`), bridges (see :func:`bridging_fibres`).
+    {face: area}, scene (the :class:`~isofin_fx.scene.Scene`), bridges (see :func:`bridging_fibres`),
+    dropped (fibres removed as unsupported, see :func:`box_scene`).
     """
 
     mode: str
@@ -129,23 +132,41 @@ class BoxLoad:
     areas: dict
     scene: Scene
     bridges: list = field(default_factory=list)
+    dropped: list = field(default_factory=list)
 
     def strain(self, lam):
         """Imposed (engineering or shear) strain at load factor λ."""
         return lam * self.max_strain
 
 
-def box_scene(nm, mode="BIAX", max_strain=0.5, effects=None):
+def box_scene(nm, mode="BIAX", max_strain=0.5, effects=None, unsupported="drop"):
     """:class:`BoxLoad` (with its Scene) of ``mode`` on the network model ``nm`` (see the module docstring).
 
+    unsupported : what to do with connected parts of the model that have fewer than two constrained
+        nodes (parts hanging from one face node, or touching only free faces): rigid-body mechanisms that
+        make the tangent singular and carry no load (a part held at one point has zero reaction).
+        "drop" (default): rebuild the model without their fibres (``nm.rebuild``; the rest of the model is
+        unchanged) and list them in ``BoxLoad.dropped``; "raise": ValueError.
+
     Raises ValueError for an unknown mode, a non-finite or zero strain, a constrained face without nodes,
-    conflicting prescriptions at an edge node, or a connected part of the model with fewer than two
-    constrained nodes (a rigid-body mechanism that makes the tangent singular).
+    conflicting prescriptions at an edge node, or (with unsupported="raise") an unsupported part.
     """
     if not isinstance(nm, NetworkModel):
         raise ValueError(f"expected a NetworkModel (junctions.build_model), got {type(nm).__name__}")
     mode = _check_mode(mode)
     max_strain = _check_strain(max_strain)
+    if unsupported not in ("drop", "raise"):
+        raise ValueError(f"unsupported must be 'drop' or 'raise', got {unsupported!r}")
+    bad = unsupported_fibres(nm, mode)
+    dropped = []
+    if bad:
+        if unsupported == "raise":
+            raise ValueError(f"mode {mode}: {len(bad)} fibres form part(s) of the model with fewer than 2 "
+                             f"constrained nodes (a mechanism): {bad[:20]}{'…' if len(bad) > 20 else ''}")
+        nm = nm.rebuild(bad)
+        dropped = bad
+        if unsupported_fibres(nm, mode):  # pragma: no cover (removing whole parts cannot create new ones)
+            raise ValueError(f"mode {mode}: unsupported parts remain after dropping {bad}")
     model = nm.model
     lo, hi = nm.network.box_lo, nm.network.box_hi
     side = hi - lo
@@ -180,7 +201,6 @@ def box_scene(nm, mode="BIAX", max_strain=0.5, effects=None):
             raise ValueError(f"mode {mode}: node {node} lies on faces {[f for f, _ in lst]} whose prescribed "
                              f"{_COMP[c] if c < 3 else 'twist'} values {sorted(vals)} conflict")
         owner[(node, c)], values[(node, c)] = normal[0]
-    _check_supported(nm, {n for n, _ in values})
     scene = Scene(model, effects=effects)
     by_node = {}
     for (node, c), v in values.items():
@@ -189,7 +209,7 @@ def box_scene(nm, mode="BIAX", max_strain=0.5, effects=None):
         scene.fix(node, [c for c, _ in cv], [v for _, v in cv])
     areas = {f: float(np.prod(np.delete(side, _FACE_AXIS[f][0]))) for f in FACES}
     bl = BoxLoad(mode, max_strain, nm, lo.copy(), hi.copy(), faces, values, owner, list(_LOADED[mode]),
-                 areas, scene)
+                 areas, scene, dropped=list(dropped))
     bl.bridges = bridging_fibres(nm, bl)
     return bl
 
@@ -205,17 +225,20 @@ def _components(model):
     return sp.csgraph.connected_components(g, directed=False)[1]
 
 
-def _check_supported(nm, constrained):
-    label = _components(nm.model)
-    counts = np.bincount(label[list(constrained)], minlength=label.max() + 1) if constrained else \
-        np.zeros(label.max() + 1, int)
-    bad = np.flatnonzero(counts < 2)
-    if len(bad):
-        fibres = sorted({int(nm.model.patches[p].fibre) for p in nm.fibre_patch
-                         if label[nm.model.patches[p].nodes[0]] in set(bad.tolist())})
-        raise ValueError(f"{len(bad)} connected part(s) of the model have fewer than 2 constrained nodes "
-                         f"(a mechanism; fibres {fibres[:20]}{'…' if len(fibres) > 20 else ''}); remove them "
-                         "from the network or choose another mode")
+def unsupported_fibres(nm, mode):
+    """Fibres (sorted ids) in connected parts of ``nm.model`` with fewer than two nodes constrained by
+    ``mode`` (nodes on its constrained faces)."""
+    mode = _check_mode(mode)
+    model = nm.model
+    lo, hi = nm.network.box_lo, nm.network.box_hi
+    constrained = np.zeros(model.n_nodes, dtype=bool)
+    for f in MODES[mode]:
+        constrained[face_nodes(model.X, lo, hi, f)] = True
+    label = _components(model)
+    counts = np.bincount(label[constrained], minlength=label.max() + 1)
+    bad = counts < 2
+    return sorted(int(model.patches[p].fibre) for p in nm.fibre_patch if p >= 0
+                  and bad[label[model.patches[p].nodes[0]]])
 
 
 def bridging_fibres(nm, bl):
@@ -331,18 +354,19 @@ def step_row(bl, problem, res):
             row[f"F_{face}_{_COMP[a]}"] = v[a]
     total = sum(v[:3] for v in F.values())
     scale = max(max(np.abs(v[:3]).max() for v in F.values()), 1e-300)
-    row["balance_rel"] = float(np.abs(total).max() / scale)
+    row["balance_rel"] = float(np.abs(total).max() / scale) if res.lam != 0 else 0.0
     shares = _bridge_shares(bl, problem, res, F)
     for face, c in bl.loaded:
         key = f"{face}_{_COMP[c]}"
         sig = F[face][c] / (bl.areas[face] * E)
         row[f"sigma_{key}_over_E"] = sig
-        row[f"sigma_{key}_nobridge_over_E"] = sig * (1.0 - shares["direct"][(face, c)])
+        row[f"sigma_{key}_nobridge_over_E"] = sig * (1.0 - shares["direct"][(face, c)]
+                                                     - shares["two-fibre"][(face, c)])
         row[f"bridge_share_{key}"] = shares["direct"][(face, c)]
         row[f"bridge2_share_{key}"] = shares["two-fibre"][(face, c)]
     e = np.asarray(res.energy)
     ef = e[ROLES.index("fibre")]
-    tot = ef.sum()
+    tot = ef.sum() if res.lam != 0 else 0.0  # the reference state holds round-off energy only
     row.update(E_fibre_membrane=ef[0], E_fibre_bending=ef[1], E_fibre_torsion=ef[2],
                frac_membrane=ef[0] / tot if tot > 0 else math.nan,
                frac_bending=ef[1] / tot if tot > 0 else math.nan,
@@ -392,14 +416,15 @@ def transition_strain(strain, frac_membrane, level=0.5):
 # ------------------------------------------------------------------------------------------------------------
 
 class Sampler:
-    """Every patch sampled at ``per_element`` segments per knot span into one polyline.
+    """Every patch of ``roles`` (default all but the strips, which lie on fibre and arc control legs and
+    carry no geometry of their own) sampled at ``per_element`` segments per knot span into one polyline.
 
     points (n, 3) reference positions; segments (m, 2); S (n, n_nodes) sparse: sampled value = S @ nodal
     translation; St: the same with the patch's twist signs (twist ψ = St @ θ); cell data role, fibre, patch,
     element (row of the element in its problem group, for energy densities) per segment.
     """
 
-    def __init__(self, model, per_element=8, roles=ROLES):
+    def __init__(self, model, per_element=8, roles=("beam", "fibre", "arc")):
         rows, cols, vals, tvals = [], [], [], []
         segs, role, fibre, patch, elem = [], [], [], [], []
         n = 0
@@ -491,7 +516,8 @@ def _peak_rss_mb():
 
 
 def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, name="run", options=None,
-                 progress=True, xdmf=True, xdmf_every=1, energy_density=True, effects=None, stream=None):
+                 progress=True, xdmf=True, xdmf_every=1, energy_density=True, effects=None, stream=None,
+                 unsupported="drop"):
     """Run a box test on ``nm`` and write its results.
 
     Load stepping with ``solvers.solve`` (``n_steps`` nominal increments to ``max_strain``; cut-backs as
@@ -511,7 +537,8 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
         raise ValueError(f"xdmf_every must be an integer >= 1, got {xdmf_every!r}")
     stream = stream or sys.stdout
     t_start = time.perf_counter()
-    bl = box_scene(nm, mode, max_strain, effects=effects)
+    bl = box_scene(nm, mode, max_strain, effects=effects, unsupported=unsupported)
+    nm = bl.nm
     t0 = time.perf_counter()
     problem = Problem(bl.scene)
     t_setup = time.perf_counter() - t0
@@ -605,6 +632,7 @@ def summarise(bl, problem, rows, wall, t_setup=0.0, t_write=0.0, error=None):
                peak_rss_mb=_peak_rss_mb(),
                max_balance_rel=float(max((r["balance_rel"] for r in steps), default=0.0)),
                bridges=[{k: v for k, v in b.items()} for b in bl.bridges],
+               dropped_fibres=list(bl.dropped),
                error=error)
     if len(steps):
         fm = [r["frac_membrane"] for r in rows]
@@ -613,8 +641,9 @@ def summarise(bl, problem, rows, wall, t_setup=0.0, t_write=0.0, error=None):
             key = f"sigma_{face}_{_COMP[c]}_over_E"
             out[key] = {f"{int(round(100 * a))}%": _interp(strain, [r[key] for r in rows], a)
                         for a in (0.02, 0.05, 0.1, 0.2, 0.5)}
-            sh = [abs(r[f"bridge_share_{face}_{_COMP[c]}"]) for r in steps]
-            out[f"max_bridge_share_{face}_{_COMP[c]}"] = float(max(sh)) if sh else 0.0
+            for pre in ("bridge", "bridge2"):
+                sh = [abs(r[f"{pre}_share_{face}_{_COMP[c]}"]) for r in steps]
+                out[f"max_{pre}_share_{face}_{_COMP[c]}"] = float(max(sh)) if sh else 0.0
         out["fractions_at"] = {f"{int(round(100 * a))}%": {t: _interp(strain, [r[f"frac_{t}"] for r in rows], a)
                                                           for t in ("membrane", "bending", "torsion")}
                                for a in (0.005, 0.02, 0.05, 0.1, 0.2, 0.5)}

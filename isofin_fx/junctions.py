@@ -155,6 +155,14 @@ class NetworkModel:
     undulation: Undulation = None
     wave_numbers: np.ndarray = None
     counts: dict = field(default_factory=dict)
+    params: dict = field(default_factory=dict)
+    excluded: tuple = ()
+
+    def rebuild(self, exclude_fibres=()):
+        """The same construction (same δ, frames, wave numbers) without the fibres ``exclude_fibres``
+        (in addition to those already excluded)."""
+        ex = tuple(sorted(set(self.excluded) | {int(i) for i in exclude_fibres}))
+        return build_model(self.network, exclude_fibres=ex, **self.params)
 
 
 def junction_order(directions):
@@ -201,7 +209,8 @@ def undulated_fibre(A, B, degree, n_elements, amplitude, wave_numbers, n2):
 
 
 def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_factor=0.01,
-                arc_factor=100.0, strip_factor=100.0, min_angle=10.0, undulation=None, delta=None):
+                arc_factor=100.0, strip_factor=100.0, min_angle=10.0, undulation=None, delta=None,
+                exclude_fibres=()):
     """Beam model of ``network`` with exact junctions (module docstring).
 
     Parameters
@@ -215,10 +224,15 @@ def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_fac
     min_angle : corner angle (degrees) below which a pair gets no arc.
     undulation : :class:`Undulation` or None (straight fibres).
     delta : explicit trim length (box units), overriding trim_factor · L_min.
+    exclude_fibres : network fibre ids not to build (with the arcs and strips that touch them); δ, the
+        junction ordering and the random undulation draws stay those of the full network, so the rest of
+        the model is unchanged (used to drop unsupported parts, see ``boxload.box_scene``).
+        ``fibre_patch`` and ``fibre_ends`` are −1 for excluded fibres.
 
     Returns a :class:`NetworkModel`; ``counts`` holds n_fibres, n_junctions, junctions_by_valence
     {valence: count}, arcs, strips, skipped_arcs, straight_arcs (α within 1e-6 of π), dangling_ends,
-    shared_face_nodes, delta, L_min, n_nodes, n_patches.
+    shared_face_nodes, excluded_fibres, delta, L_min, n_nodes, n_patches (junction and arc counts are
+    those of the built part).
 
     Raises ValueError for bad parameters, a missing radius, or a trim length that does not fit (δ must be
     below half of every fibre with two trimmed ends and below every fibre with one).
@@ -239,8 +253,18 @@ def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_fac
         raise ValueError(f"min_angle must be in [0, 180) degrees, got {min_angle!r}")
     if undulation is not None and not isinstance(undulation, Undulation):
         raise ValueError(f"undulation must be an Undulation or None, got {type(undulation).__name__}")
+    params = dict(radius=radius, E=E, nu=nu, degree=degree, h=h, trim_factor=trim_factor,
+                  arc_factor=arc_factor, strip_factor=strip_factor, min_angle=min_angle,
+                  undulation=undulation, delta=delta)
     section = circular_section(float(r))
     material = Material(float(E), float(nu))
+    excluded = np.zeros(network.n_fibres, dtype=bool)
+    for i in exclude_fibres:
+        if isinstance(i, bool) or not isinstance(i, numbers.Integral) or not (0 <= i < network.n_fibres):
+            raise ValueError(f"exclude_fibres: {i!r} is not a fibre id in [0, {network.n_fibres})")
+        excluded[int(i)] = True
+    if excluded.all():
+        raise ValueError("exclude_fibres removes every fibre")
 
     x, fib = network.nodes, network.fibres
     L = network.fibre_lengths
@@ -270,8 +294,8 @@ def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_fac
 
     model = Model()
     node_map = np.full(network.n_nodes, -1, dtype=np.int64)
-    fibre_patch = np.zeros(len(fib), dtype=np.int64)
-    fibre_ends = np.zeros((len(fib), 2), dtype=np.int64)
+    fibre_patch = np.full(len(fib), -1, dtype=np.int64)
+    fibre_ends = np.full((len(fib), 2), -1, dtype=np.int64)
     waves = np.zeros((len(fib), 2)) if undulation is not None else None
     for i, (a, b) in enumerate(fib.tolist()):
         d = (x[b] - x[a]) / L[i]
@@ -280,6 +304,8 @@ def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_fac
         Lt = float(np.linalg.norm(B - A))
         n_el = max(1, math.ceil(Lt / h - 1e-12))
         if undulation is None:
+            if excluded[i]:
+                continue
             curve = curves.line(A, B, degree=int(degree), n_elements=n_el)
         else:
             g = rng.standard_normal(3)
@@ -290,6 +316,8 @@ def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_fac
                 wn = tuple(periods[i])
             waves[i] = wn
             amp = undulation.amplitude * Lt if undulation.relative else undulation.amplitude
+            if excluded[i]:
+                continue
             curve = (curves.line(A, B, degree=int(degree), n_elements=n_el) if amp == 0 else
                      undulated_fibre(A, B, int(degree), n_el, amp, wn, n2))
         shared = {}
@@ -322,6 +350,8 @@ def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_fac
         order, _ = junction_order(dirs)
         inc = [inc[k] for k in order]
         dirs = dirs[order]
+        if excluded[[i for i, _ in inc]].all():
+            continue
         end_nodes = [int(fibre_ends[i, e]) for i, e in inc]
         jn = Junction(j, J.copy(), [i for i, _ in inc], dirs, end_nodes)
         n = len(inc)
@@ -329,6 +359,8 @@ def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_fac
         for k, m in pairs:
             c = float(np.clip(dirs[k] @ dirs[m], -1.0, 1.0))
             jn.angles.append(math.acos(c))
+            if excluded[inc[k][0]] or excluded[inc[m][0]]:
+                continue
             if c > cos_min:
                 jn.skipped.append((k, m))
                 skipped += 1
@@ -361,8 +393,8 @@ def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_fac
                   junctions_by_valence=dict(sorted(by_val.items())), arcs=len(arcs), strips=len(strips),
                   skipped_arcs=int(skipped), straight_arcs=int(straight),
                   dangling_ends=int((~face & (val == 1)).sum()),
-                  shared_face_nodes=int((face & (val >= 2)).sum()),
+                  shared_face_nodes=int((face & (val >= 2)).sum()), excluded_fibres=int(excluded.sum()),
                   delta=delta, L_min=L_min, n_nodes=int(model.n_nodes), n_patches=len(model.patches))
     return NetworkModel(model, network, float(r), section, material, int(degree), float(h), delta,
                         float(trim_factor), fibre_patch, fibre_ends, node_map, junctions, arcs, strips,
-                        undulation, waves, counts)
+                        undulation, waves, counts, params, tuple(np.flatnonzero(excluded).tolist()))

@@ -26,12 +26,14 @@ def write_series(path, model, results, n_per_element=8):
     return path
 
 
-def render_deformed(filename, shapes, title=None, radius=None):
-    """Picture of deformed beams coloured by |displacement|.
+def render_deformed(filename, shapes, title=None, radius=None, rotation=None):
+    """Picture of deformed beams coloured by the displacement magnitude |u|.
 
     shapes: list of (model, U) or (model, U, offset (3,)): each is drawn at its deformed position
     (reference + displacement + offset), all in one picture (e.g. several load steps, or several variants
-    side by side).  Returns filename."""
+    side by side).  rotation: optional (3, 3) matrix applied to every drawn point, to turn the picture
+    (render_fibres looks at 3D scenes along (1, 1, 1), edge-on to curves in a plane containing it).
+    Returns filename."""
     pts, segs, vals, n0 = [], [], [], 0
     for shape in shapes:
         model, U = shape[0], shape[1]
@@ -42,8 +44,9 @@ def render_deformed(filename, shapes, title=None, radius=None):
         segs.append(segments + n0)
         vals.append(np.linalg.norm(u, axis=1))
         n0 += len(points)
-    return render_fibres(np.vstack(pts), np.vstack(segs), np.concatenate(vals), str(filename), radius=radius,
-                         title=title, scalar_label="|displacement|")
+    pts = np.vstack(pts) if rotation is None else np.vstack(pts) @ np.asarray(rotation, dtype=float).T
+    return render_fibres(pts, np.vstack(segs), np.concatenate(vals), str(filename), radius=radius,
+                         title=title, scalar_label="displacement magnitude")
 
 
 def write_table(path, columns, rows):
@@ -67,18 +70,17 @@ def compare(rows, title=None):
     out = []
     if title:
         print(f"\n{title}")
-    print(f"  {'quantity':<34}{'computed':>14}{'reference':>14}{'error':>11}  source")
+    print(f"  {'quantity':<44}{'computed':>14}{'reference':>14}{'error':>11}  source")
     for row in rows:
         name, value, ref, source = row[:4]
         value = float(value)
         if ref is None:
-            print(f"  {name:<34}{_fmt(value):>14}")
+            print(f"  {name:<44}{_fmt(value):>14}")
             out.append(dict(quantity=name, value=value))
             continue
         ref = float(ref)
         scale = float(row[4]) if len(row) > 4 else abs(ref)
         err = abs(value - ref) / scale if scale > 0 else abs(value - ref)
-        note = "" if len(row) <= 4 else " (abs./scale)"
-        print(f"  {name:<34}{_fmt(value):>14}{_fmt(ref):>14}{err:>11.2e}  {source}{note}")
+        print(f"  {name:<44}{_fmt(value):>14}{_fmt(ref):>14}{err:>11.2e}  {source}")
         out.append(dict(quantity=name, value=value, reference=ref, error=err, error_scale=scale, source=source))
     return out
