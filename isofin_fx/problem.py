@@ -246,14 +246,20 @@ class Problem:
                 U[nodes, :3] = np.cross(a, X[nodes] - ctr)
                 U[nodes, 3] = D[nodes] @ a
                 modes.append(self.dofs(U))
-            R = np.array(modes).T[fixed]
+            Mf = np.array(modes).T
+            # modes that do not exist in this DOF set (a rotation about a straight fibre's own axis without a
+            # twist DOF) drop out: work in an orthonormal basis of the modes' span
+            Ub, sb, _ = np.linalg.svd(Mf, full_matrices=False)
+            basis = Ub[:, sb > 1e-10 * sb.max()]
+            R = basis[fixed]
             if R.shape[0] == 0:
-                free = list(range(len(names)))
+                null = np.eye(basis.shape[1])
             else:
                 sv, vt = np.linalg.svd(R, full_matrices=True)[1:]
-                sv = np.r_[sv, np.zeros(len(names) - len(sv))]
-                null = vt[sv <= 1e-10 * max(sv.max(), 1.0)]
-                free = sorted({int(np.argmax(np.abs(v))) for v in null})
+                sv = np.r_[sv, np.zeros(basis.shape[1] - len(sv))]
+                null = vt[sv <= 1e-10]
+            coeff = np.linalg.lstsq(Mf, basis @ null.T, rcond=None)[0].T  # in terms of the named modes
+            free = sorted({int(np.argmax(np.abs(v))) for v in coeff})
             if free:
                 out.append(f"piece {k} (nodes {nodes.min()}-{nodes.max()}, {len(nodes)} nodes): "
                            + ", ".join(names[i] for i in free))
