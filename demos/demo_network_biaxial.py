@@ -31,16 +31,21 @@ Boundary conditions (``isofin_fx.boxload``, mode BIAX)
 ------------------------------------------------------
 The control points on x = 0 and y = 0 are fixed (translations and twist); those on x = 1 move by
 (ε, 0, 0) and those on y = 1 by (0, ε, 0) (grips: no transverse motion, no twist); z faces free.  The
-strain ε goes to ``--max-strain`` (0.5) in ``--steps`` (100) load increments with Newton's method
-(``--criterion``: ``tight`` = residual 1e-10 relative, or a last update below 1e-10 of the box once the
-residual has stalled at its round-off floor; ``paper`` = the reference code's ratio tests).  Parts of the
-network held at fewer than two face nodes (mechanisms that carry no load) are removed and listed.
+strain ε goes to ``--max-strain`` (0.5) in ``--steps`` (100) load increments with Newton's method and
+halving cut-backs.  ``--criterion``: ``energy`` (default, ``boxload.EnergyNewton``): |du·R| ≤ 1e-12 of the
+step's first iteration, or the residual at its round-off floor (measured each step), or, at
+instabilities ("fallback" steps, counted), the best iterate if its residual ratio is below the
+reference code's 5e-3.  The junction arcs are ~1e10 times stiffer than the fibres' bending, so the
+residual cannot fall below ~1e-6 and fixed relative tolerances fail; ``tight``: ``solvers.NewtonOptions`` with rtol = 1e-6,
+utol = 1e-9; ``paper``: the reference code's ratio tests.  Parts of the network that the grips do not
+hold (e.g. a cluster hanging from one face node: a mechanism that carries no load) are removed and
+listed.
 
 Printed and written (in ``--out``/<case>/)
 ------------------------------------------
 ``biaxial.csv`` (one row per converged step: face forces, σ/E = F/(A E) on x = 1 and y = 1, the share of
-the reactions carried by fibres bridging two gripped faces, fibre energies by term and fractions, Newton
-iterations, times), ``biaxial.xdmf`` (deformed centre lines per step, point fields displacement and
+the reactions carried by fibres bridging two gripped faces, fibre energies by term and fractions — also
+over the fibres outside bridging paths —, Newton iterations, times), ``biaxial.xdmf`` (deformed centre lines per step, point fields displacement and
 twist, cell fields role, fibre and energy densities), ``stress_strain.png`` (σ/E against strain, log
 scale), ``energy_fractions.png`` (membrane, bending and torsion fractions of the fibre energy, paper
 Fig. 9B–C), ``deformed.png`` (the network at the last step coloured by |u|), ``summary.json``.  In
@@ -57,7 +62,7 @@ from pathlib import Path
 
 import numpy as np
 
-from isofin_fx.boxload import run_box_test
+from isofin_fx.boxload import EnergyNewton, Sampler, run_box_test
 from isofin_fx.io import write_json
 from isofin_fx.junctions import Undulation, build_model
 from isofin_fx.network import load, load_mat, radius_from_volume_fraction
@@ -79,7 +84,9 @@ parser.add_argument("--phi", type=float, default=0.0075, help="volume fraction f
 parser.add_argument("--amplitude", type=float, default=0.025, help="undulation amplitude")
 parser.add_argument("--absolute", action="store_true", help="absolute (not chord-relative) amplitude")
 parser.add_argument("--seed", type=int, default=1, help="undulation seed")
-parser.add_argument("--criterion", default="tight", choices=["tight", "paper"])
+parser.add_argument("--criterion", default="energy", choices=["energy", "tight", "paper"],
+                    help="Newton convergence test (see the docstring)")
+parser.add_argument("--line-search", action="store_true", help="energy backtracking in Newton")
 parser.add_argument("--degree", type=int, default=5)
 parser.add_argument("--h", type=float, default=0.025, help="fibre element size")
 parser.add_argument("--xdmf-every", type=int, default=1, help="write every k-th step to XDMF")
@@ -87,7 +94,8 @@ args = parser.parse_args()
 
 out = Path(args.out)
 cases = ["straight", "undulated", "generated"] if args.case == "all" else [args.case]
-options = NewtonOptions(criterion=args.criterion, utol=1e-10)
+options = (EnergyNewton(line_search=args.line_search) if args.criterion == "energy" else
+           NewtonOptions(criterion=args.criterion, rtol=1e-6, utol=1e-9, line_search=args.line_search))
 summaries, curves = {}, {}
 for case in cases:
     path = NETWORKS[case]
@@ -112,11 +120,14 @@ for case in cases:
                                    "σ_xx/E minus bridging share": run.column("sigma_x1_x_nobridge_over_E")[ok],
                                    "σ_yy/E minus bridging share": run.column("sigma_y1_y_nobridge_over_E")[ok]},
                 out / case / "stress_strain.png", "strain [%]", "σ/E", logy=True, title=f"biaxial, {case}")
-    plot_curves(100 * strain[ok], {t: run.column(f"frac_{t}")[ok] for t in ("membrane", "bending", "torsion")},
+    fr = {t: run.column(f"frac_{t}")[ok] for t in ("membrane", "bending", "torsion")}
+    if s["bridges"]:
+        fr.update({f"{t}, without bridging fibres": run.column(f"frac_{t}_nobridge")[ok]
+                   for t in ("membrane", "bending", "torsion")})
+    plot_curves(100 * strain[ok], fr,
                 out / case / "energy_fractions.png", "strain [%]", "fraction of the fibre energy",
                 title=f"energy fractions, {case}")
     last = run.results[-1]
-    from isofin_fx.boxload import Sampler
     smp = Sampler(run.load.nm.model)
     disp = smp.displacement(last.U)
     render_fibres(smp.points + disp, smp.segments, np.linalg.norm(disp, axis=1), out / case / "deformed.png",
@@ -127,7 +138,9 @@ for case in cases:
           f"{s['newton_iterations']} Newton iterations ({s['iterations_per_step']:.1f}/step), wall {s['wall_time']:.1f} s "
           f"(kernel+assembly {s['time_per_iteration_kernel_assembly'] * 1e3:.1f} ms + solve "
           f"{s['time_per_iteration_solve'] * 1e3:.1f} ms per iteration), peak RSS {s['peak_rss_mb']:.0f} MB")
-    print(f"    transition strain (membrane > 50 %): {s.get('transition_strain')}")
+    print(f"    transition strain (membrane > 50 % of the fibre energy): {s.get('transition_strain')}; "
+          f"without the bridging fibres: {s.get('transition_strain_nobridge')}")
+    print(f"    Newton steps ended by: {s['converged_by']}; stopped: {s['error']}")
     for key in ("sigma_x1_x_over_E", "sigma_y1_y_over_E"):
         print(f"    {key}: " + ", ".join(f"{k}: {v:.3e}" for k, v in s.get(key, {}).items() if v is not None))
     print(f"    fibres dropped as unsupported: {s['dropped_fibres']}")

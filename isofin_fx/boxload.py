@@ -61,7 +61,7 @@ from .problem import Problem
 from .scene import Scene
 from .solvers import ConvergenceError, NewtonOptions, solve
 
-__all__ = ["FACES", "MODES", "BoxLoad", "BoxRun", "face_nodes", "box_scene", "run_box_test", "unsupported_fibres",
+__all__ = ["FACES", "MODES", "GRIPS", "BoxLoad", "BoxRun", "EnergyNewton", "solve_steps", "face_nodes", "box_scene", "run_box_test", "unsupported_fibres",
            "patch_forces", "patch_energies", "bridging_fibres", "Sampler", "transition_strain"]
 
 FACES = ("x0", "x1", "y0", "y1", "z0", "z1")
@@ -133,49 +133,28 @@ class BoxLoad:
     scene: Scene
     bridges: list = field(default_factory=list)
     dropped: list = field(default_factory=list)
+    grip: str = "pin"
 
     def strain(self, lam):
         """Imposed (engineering or shear) strain at load factor λ."""
         return lam * self.max_strain
 
 
-def box_scene(nm, mode="BIAX", max_strain=0.5, effects=None, unsupported="drop"):
-    """:class:`BoxLoad` (with its Scene) of ``mode`` on the network model ``nm`` (see the module docstring).
+GRIPS = ("pin", "clamp")
 
-    unsupported : what to do with connected parts of the model that have fewer than two constrained
-        nodes (parts hanging from one face node, or touching only free faces): rigid-body mechanisms that
-        make the tangent singular and carry no load (a part held at one point has zero reaction).
-        "drop" (default): rebuild the model without their fibres (``nm.rebuild``; the rest of the model is
-        unchanged) and list them in ``BoxLoad.dropped``; "raise": ValueError.
 
-    Raises ValueError for an unknown mode, a non-finite or zero strain, a constrained face without nodes,
-    conflicting prescriptions at an edge node, or (with unsupported="raise") an unsupported part.
-    """
-    if not isinstance(nm, NetworkModel):
-        raise ValueError(f"expected a NetworkModel (junctions.build_model), got {type(nm).__name__}")
-    mode = _check_mode(mode)
-    max_strain = _check_strain(max_strain)
-    if unsupported not in ("drop", "raise"):
-        raise ValueError(f"unsupported must be 'drop' or 'raise', got {unsupported!r}")
-    bad = unsupported_fibres(nm, mode)
-    dropped = []
-    if bad:
-        if unsupported == "raise":
-            raise ValueError(f"mode {mode}: {len(bad)} fibres form part(s) of the model with fewer than 2 "
-                             f"constrained nodes (a mechanism): {bad[:20]}{'…' if len(bad) > 20 else ''}")
-        nm = nm.rebuild(bad)
-        dropped = bad
-        if unsupported_fibres(nm, mode):  # pragma: no cover (removing whole parts cannot create new ones)
-            raise ValueError(f"mode {mode}: unsupported parts remain after dropping {bad}")
+def _prescriptions(nm, mode, max_strain, grip="pin"):
+    """(faces {face: nodes}, values {(node, comp): value}, owner {(node, comp): face}) of ``mode``;
+    ``grip="clamp"`` also gives the fibre control point next to each face node the face node's
+    prescribed translations (a clamped end, formulation §7), owned by the same face."""
     model = nm.model
     lo, hi = nm.network.box_lo, nm.network.box_hi
     side = hi - lo
     table = MODES[mode]
     faces = {f: face_nodes(model.X, lo, hi, f) for f in FACES}
     for f in table:
-        if len(faces[f]) == 0:
+        if _S in table[f] and len(faces[f]) == 0:
             raise ValueError(f"mode {mode}: face {f} has no nodes to constrain")
-    # collect prescriptions per (node, comp)
     prescr = {}
     for f in FACES:
         if f not in table:
@@ -190,18 +169,77 @@ def box_scene(nm, mode="BIAX", max_strain=0.5, effects=None, unsupported="drop")
     values, owner = {}, {}
     for (node, c), lst in prescr.items():
         vals = {v for _, v in lst}
-        if len(vals) == 1:
-            values[(node, c)], owner[(node, c)] = lst[0][1], lst[0][0]
-            normal = [(f, v) for f, v in lst if _FACE_AXIS[f][0] == c]
-            if normal:
-                owner[(node, c)] = normal[0][0]
-            continue
         normal = [(f, v) for f, v in lst if _FACE_AXIS[f][0] == c]
+        if len(vals) == 1:
+            values[(node, c)] = lst[0][1]
+            owner[(node, c)] = normal[0][0] if normal else lst[0][0]
+            continue
         if len(normal) != 1:
             raise ValueError(f"mode {mode}: node {node} lies on faces {[f for f, _ in lst]} whose prescribed "
                              f"{_COMP[c] if c < 3 else 'twist'} values {sorted(vals)} conflict")
         owner[(node, c)], values[(node, c)] = normal[0]
-    scene = Scene(model, effects=effects)
+    if grip == "clamp":
+        extra = {}
+        for p in nm.fibre_patch:
+            if p < 0:
+                continue
+            nodes = model.patches[p].nodes
+            for end, nb in ((nodes[0], nodes[1]), (nodes[-1], nodes[-2])):
+                for c in range(3):
+                    if (end, c) in values:
+                        key = (int(nb), c)
+                        v = values[(end, c)]
+                        if key in values and values[key] != v or key in extra and extra[key][0] != v:
+                            raise ValueError(f"mode {mode}: clamped grips prescribe node {nb} component {c} "
+                                             "twice with different values (a fibre with one element "
+                                             "between two faces?)")
+                        extra[key] = (v, owner[(end, c)])
+        for key, (v, f) in extra.items():
+            values.setdefault(key, v)
+            owner.setdefault(key, f)
+    return faces, values, owner
+
+
+def box_scene(nm, mode="BIAX", max_strain=0.5, effects=None, unsupported="drop", grip="pin"):
+    """:class:`BoxLoad` (with its Scene) of ``mode`` on the network model ``nm`` (see the module docstring).
+
+    unsupported : what to do with connected parts of the model whose constrained DOFs leave a rigid-body
+        motion free (parts hanging from one face node, parts between two pins free to swing about the line
+        through them, parts touching only free faces or only roller faces; :func:`unsupported_fibres`):
+        mechanisms that make the tangent singular and carry no load.  "drop" (default): rebuild the model
+        without their fibres (``nm.rebuild``; the rest of the model is unchanged) and list them in
+        ``BoxLoad.dropped``; "raise": ValueError.
+
+    grip : "pin" (default, the reference code: only the face control points are constrained — pinned in
+        bending, twist restrained) or "clamp" (also the translations of the next control point of every
+        fibre ending on a constrained face, so that the fibre's end tangent is held: a clamped end).
+
+    Raises ValueError for an unknown mode or grip, a non-finite or zero strain, a driven face without nodes,
+    conflicting prescriptions at an edge node, or (with unsupported="raise") an unsupported part.
+    """
+    if not isinstance(nm, NetworkModel):
+        raise ValueError(f"expected a NetworkModel (junctions.build_model), got {type(nm).__name__}")
+    mode = _check_mode(mode)
+    max_strain = _check_strain(max_strain)
+    if unsupported not in ("drop", "raise"):
+        raise ValueError(f"unsupported must be 'drop' or 'raise', got {unsupported!r}")
+    if grip not in GRIPS:
+        raise ValueError(f"unknown grip {grip!r}; expected one of {GRIPS}")
+    bad = unsupported_fibres(nm, mode, grip)
+    dropped = []
+    if bad:
+        if unsupported == "raise":
+            raise ValueError(f"mode {mode}: {len(bad)} fibres form part(s) of the model with fewer than 2 "
+                             f"constrained nodes or a free rigid motion (a mechanism): "
+                             f"{bad[:20]}{'…' if len(bad) > 20 else ''}")
+        nm = nm.rebuild(bad)
+        dropped = bad
+        if unsupported_fibres(nm, mode, grip):  # pragma: no cover (removing whole parts cannot create new ones)
+            raise ValueError(f"mode {mode}: unsupported parts remain after dropping {bad}")
+    faces, values, owner = _prescriptions(nm, mode, max_strain, grip)
+    lo, hi = nm.network.box_lo, nm.network.box_hi
+    side = hi - lo
+    scene = Scene(nm.model, effects=effects)
     by_node = {}
     for (node, c), v in values.items():
         by_node.setdefault(node, []).append((c, v))
@@ -209,7 +247,7 @@ def box_scene(nm, mode="BIAX", max_strain=0.5, effects=None, unsupported="drop")
         scene.fix(node, [c for c, _ in cv], [v for _, v in cv])
     areas = {f: float(np.prod(np.delete(side, _FACE_AXIS[f][0]))) for f in FACES}
     bl = BoxLoad(mode, max_strain, nm, lo.copy(), hi.copy(), faces, values, owner, list(_LOADED[mode]),
-                 areas, scene, dropped=list(dropped))
+                 areas, scene, dropped=list(dropped), grip=grip)
     bl.bridges = bridging_fibres(nm, bl)
     return bl
 
@@ -225,20 +263,37 @@ def _components(model):
     return sp.csgraph.connected_components(g, directed=False)[1]
 
 
-def unsupported_fibres(nm, mode):
-    """Fibres (sorted ids) in connected parts of ``nm.model`` with fewer than two nodes constrained by
-    ``mode`` (nodes on its constrained faces)."""
+def unsupported_fibres(nm, mode, grip="pin"):
+    """Fibres (sorted ids) in connected parts of ``nm.model`` that ``mode``'s constraints do not hold:
+    the 6 linearised rigid motions of the part (translations; rotations ω × (X − c) about the centre c
+    of its constrained nodes, with the nodal twist ω·d) restricted to its constrained DOFs have rank < 6
+    (smallest singular value below 1e-8 of the largest)."""
     mode = _check_mode(mode)
     model = nm.model
-    lo, hi = nm.network.box_lo, nm.network.box_hi
-    constrained = np.zeros(model.n_nodes, dtype=bool)
-    for f in MODES[mode]:
-        constrained[face_nodes(model.X, lo, hi, f)] = True
+    _, values, _ = _prescriptions(nm, mode, 1.0, grip)
     label = _components(model)
-    counts = np.bincount(label[constrained], minlength=label.max() + 1)
-    bad = counts < 2
+    by_part = {}
+    for (node, c) in values:
+        by_part.setdefault(int(label[node]), []).append((node, c))
+    bad = set(range(label.max() + 1)) - set(by_part)
+    for part, dofs in by_part.items():
+        nodes = np.array(sorted({n for n, _ in dofs}))
+        ctr = model.X[nodes].mean(axis=0)
+        rows = []
+        for node, c in dofs:
+            r = np.zeros(6)
+            if c < 3:
+                r[c] = 1.0
+                for a in range(3):
+                    r[3 + a] = np.cross(np.eye(3)[a], model.X[node] - ctr)[c]
+            else:
+                r[3:] = model.directions[node]
+            rows.append(r)
+        sv = np.linalg.svd(np.array(rows), compute_uv=False)
+        if len(sv) < 6 or sv[-1] <= 1e-8 * sv[0]:
+            bad.add(part)
     return sorted(int(model.patches[p].fibre) for p in nm.fibre_patch if p >= 0
-                  and bad[label[model.patches[p].nodes[0]]])
+                  and int(label[model.patches[p].nodes[0]]) in bad)
 
 
 def bridging_fibres(nm, bl):
@@ -339,8 +394,9 @@ def step_columns(bl):
         cols += [f"sigma_{face}_{_COMP[c]}_over_E", f"sigma_{face}_{_COMP[c]}_nobridge_over_E",
                  f"bridge_share_{face}_{_COMP[c]}", f"bridge2_share_{face}_{_COMP[c]}"]
     cols += ["balance_rel", "E_fibre_membrane", "E_fibre_bending", "E_fibre_torsion", "frac_membrane",
-             "frac_bending", "frac_torsion", "E_arc", "E_strip", "iterations", "residual", "seconds",
-             "t_kernel_assembly", "t_solve"]
+             "frac_bending", "frac_torsion", "frac_membrane_nobridge", "frac_bending_nobridge",
+             "frac_torsion_nobridge", "E_arc", "E_strip", "iterations", "residual", "seconds",
+             "t_kernel_assembly", "t_solve", "converged_by"]
     return cols
 
 
@@ -372,10 +428,27 @@ def step_row(bl, problem, res):
                frac_bending=ef[1] / tot if tot > 0 else math.nan,
                frac_torsion=ef[2] / tot if tot > 0 else math.nan,
                E_arc=e[ROLES.index("arc")].sum(), E_strip=e[ROLES.index("strip")].sum(),
+               **_fractions_without_bridges(bl, problem, res, ef),
                iterations=res.iterations, residual=res.residuals[-1] if res.residuals else 0.0,
                seconds=res.seconds, t_kernel_assembly=res.timings.get("kernel_assembly", 0.0),
-               t_solve=res.timings.get("solve", 0.0))
+               t_solve=res.timings.get("solve", 0.0), converged_by=res.timings.get("criterion", ""))
     return row
+
+
+def _fractions_without_bridges(bl, problem, res, ef):
+    """Fibre energy fractions over the fibres that are not part of a bridging path (the fractions of the
+    rest of the network; equal to the plain ones when there are no bridges)."""
+    keys = ("frac_membrane_nobridge", "frac_bending_nobridge", "frac_torsion_nobridge")
+    if res.lam == 0:
+        return dict.fromkeys(keys, math.nan)
+    e = ef.copy()
+    patches = {int(bl.nm.fibre_patch[i]) for b in bl.bridges for i in b["fibres"]}
+    if patches:
+        for g, En in zip(problem.groups, patch_energies(problem, res.U)):
+            sel = np.isin(g.patch, list(patches))
+            e = e - En[sel].sum(axis=0)
+    tot = e.sum()
+    return {k: (v / tot if tot > 0 else math.nan) for k, v in zip(keys, e)}
 
 
 def _bridge_shares(bl, problem, res, F):
@@ -388,8 +461,9 @@ def _bridge_shares(bl, problem, res, F):
         if br and res.step > 0:
             fibres = {i for b in br for i in b["fibres"]}
             pf = patch_forces(problem, res.U, [bl.nm.fibre_patch[i] for i in fibres])
+            pnodes = {int(n) for i in fibres for n in bl.nm.model.patches[bl.nm.fibre_patch[i]].nodes}
             for face, c in bl.loaded:
-                nodes = {n for b in br for (_, n) in b["ends"] if bl.owner.get((n, c)) == face}
+                nodes = {n for n in pnodes if bl.owner.get((n, c)) == face}
                 own = float(sum(pf[n, c] for n in nodes))
                 shares[(face, c)] = own / F[face][c] if F[face][c] != 0 else 0.0
         out[kind] = shares
@@ -490,6 +564,227 @@ class Sampler:
 
 
 # ------------------------------------------------------------------------------------------------------------
+# Newton with a round-off-aware convergence test
+# ------------------------------------------------------------------------------------------------------------
+
+@dataclass
+class EnergyNewton:
+    """Newton options of :func:`solve_steps` (load stepping for displacement-controlled box tests).
+
+    Why not ``solvers.NewtonOptions``: the junction arcs and strips are ~1e10 times stiffer than the
+    fibres' bending (arc bending 100 EI/ℓ³ with arc lengths ℓ ~ 1e-4), so rounding the unit-box
+    coordinates (ε|x| ≈ 1e-16) puts a noise floor of ~1e-6 on the residual — above 1e-10 ‖f_int‖ at
+    every strain of an r = 1e-3 network and above the reference code's 5e-3 ratio at its first steps —
+    and the noise-driven updates (1e-11 – 1e-9) defeat update-size tests.  The noise is self-equilibrated
+    per element, so it neither moves the solution nor the face reactions; the tests here ignore it:
+
+    * energy: |du_k · R_k| ≤ ``etol`` · |du_0 · R_0| of the step (Bathe's energy criterion: round-off in
+      stiff directions contributes R²/K ≈ 1e-22 and drops out), the update du_k is applied; or
+    * residual: ‖R_free‖ ≤ ``rtol`` · ‖f_int‖; or
+    * noise floor: ‖R_free‖ ≤ ``noise_factor`` × the residual noise (the change of R under a random
+      1-ulp perturbation of the coordinates, measured at the start of each step) on ``noise_hits``
+      consecutive iterations after the first correction (iterating further only feeds the noise into
+      near-singular modes, which near a bifurcation or limit point makes Newton wander);
+    * fallback (``fallback``, default 5e-3, None to disable): if ``max_iter`` iterations pass without
+      any of these, or the smallest residual has not halved for ``stall`` iterations, the iterate
+      with the smallest residual is accepted when its max|R_free| is below ``fallback`` × ‖f_int‖₂ — the reference code's residual ratio (formulation §8) — and the step is
+      marked "fallback" (counted in the run summary) instead of being cut back.  Such steps occur at
+      instabilities (a fibre snapping through, a loop forming at a pinned face end).
+
+    ``damping`` (default off: in the network runs it was slower and not more robust overall, although it
+    converges some steps that plain Newton does not): Levenberg–Marquardt safeguard.  An update that
+    raises the total energy (beyond 1e-11 of it, the round-off of the sum) is rejected and recomputed
+    with the tangent's diagonal
+    scaled by (1 + μ), μ = 1e-4, ×10 per rejection, ÷10 per accepted update down to 0 (pure Newton).
+    The fixed points are those of Newton's method (R = 0), only the path changes: near a bifurcation or
+    limit point, where the tangent is nearly singular and Newton's update is dominated by the residual's
+    round-off in the near-null mode, the damped update stays bounded and descends in energy.
+
+    Defaults are production settings (they took Case2 straight to 50 % strain); with them a step may
+    end while the smooth part of R is still up to ~10× the noise (face-force balance ~1e-4 at the first
+    steps, where the forces are ~1e-4).  Verification settings: ``EnergyNewton(etol=1e-14,
+    noise_hits=2, fallback=None)`` (balance ≤ 1e-8 in the tests); the path through the instabilities of
+    a network (and so how far a run gets) depends on such details.
+
+    The step control is that of ``solvers.solve``: secant predictor, halving cut-back on failure (at most
+    ``max_cuts`` in a row), growth by ``growth`` after success up to the nominal increment; the run
+    stops (ConvergenceError) after ``crawl`` consecutive steps shorter than 1e-3 of the nominal one
+    (stuck at an instability that cut-backs do not pass).
+    """
+
+    etol: float = 1e-12
+    rtol: float = 1e-10
+    noise_factor: float = 10.0
+    noise_hits: int = 1
+    fallback: float = 5e-3
+    stall: int = 30
+    crawl: int = 25
+    max_iter: int = 30
+    damping: bool = False
+    max_cuts: int = 10
+    growth: float = 2.0
+    predictor: bool = True
+    line_search: bool = False
+    divergence: float = 1e8
+
+    def __post_init__(self):
+        for name in ("etol", "rtol"):
+            v = getattr(self, name)
+            if not (0 < v < 1):
+                raise ValueError(f"{name} must lie in (0, 1), got {v}")
+        if self.max_iter < 1 or self.max_cuts < 0 or self.growth < 1:
+            raise ValueError("max_iter must be >= 1, max_cuts >= 0 and growth >= 1")
+
+
+def _noise(problem, U, lam, out, rng):
+    """‖ΔR_free‖ under a random 1-ulp relative perturbation of the current coordinates (translations)."""
+    X = problem.scene.model.X
+    Up = U.copy()
+    Up[:, :3] += (np.abs(X) + np.abs(U[:, :3])) * np.finfo(float).eps * rng.uniform(-1, 1, X.shape)
+    r = problem.evaluate(Up, lam, order=1)["residual"]
+    return float(np.linalg.norm((r - out["residual"])[problem.free]))
+
+
+def _damped_update(problem, U, lam, out, opt, t, state):
+    """Newton update, with the Levenberg–Marquardt energy safeguard of :class:`EnergyNewton` if
+    ``opt.damping``.  ``out`` must hold the tangent of U (BCs not applied yet)."""
+    while True:
+        if state["mu"] > 0:
+            d = problem.A.getDiagonal()
+            d.scale(1.0 + state["mu"])
+            problem.A.setDiagonal(d)
+        t0 = time.perf_counter()
+        du = problem.solve_linear(-out["residual"])
+        t["solve"] += time.perf_counter() - t0
+        if not opt.damping:
+            return du
+        E0 = float(out["energy"].sum() + out["external"])
+        t0 = time.perf_counter()
+        try:
+            o = problem.evaluate(problem.nodal(problem.dofs(U) + du, U), lam, order=0)
+            E1 = float(o["energy"].sum() + o["external"])
+        except FloatingPointError:
+            E1 = math.inf
+        t["kernel_assembly"] += time.perf_counter() - t0
+        if E1 <= E0 + 1e-11 * abs(E0):
+            state["mu"] = state["mu"] / 10 if state["mu"] > 1e-8 else 0.0
+            return du
+        state["rejected"] += 1
+        state["mu"] = 1e-4 if state["mu"] == 0 else 10 * state["mu"]
+        if state["mu"] > 1e6:
+            raise FloatingPointError("no energy-decreasing update (damping μ > 1e6)")
+        t0 = time.perf_counter()
+        problem.evaluate(U, lam, order=2)  # fresh tangent (the last solve applied the BCs to it)
+        t["kernel_assembly"] += time.perf_counter() - t0
+
+
+def _newton_energy(problem, U0, lam, opt, rng):
+    from .solvers import _line_search
+    U = problem.impose(U0, lam)
+    hist = []
+    t = dict(kernel_assembly=0.0, solve=0.0, noise=0.0)
+    e0, noise, low = None, None, 0
+    best = (np.inf, None, None)
+    last_gain = 0
+    state = dict(mu=0.0, rejected=0)
+    for it in range(opt.max_iter + 1):
+        t0 = time.perf_counter()
+        out = problem.evaluate(U, lam, order=2)
+        t["kernel_assembly"] += time.perf_counter() - t0
+        rn = float(np.linalg.norm(out["residual"][problem.free]))
+        if not np.isfinite(rn):
+            raise FloatingPointError("residual is NaN/inf")
+        hist.append(rn)
+        rmax = float(np.abs(out["residual"][problem.free]).max()) / max(np.linalg.norm(out["f_int"]), 1e-300)
+        if rmax < 0.5 * best[0]:
+            last_gain = it
+        if rmax < best[0]:
+            best = (rmax, U, out)
+        if noise is None:
+            t0 = time.perf_counter()
+            noise = _noise(problem, U, lam, out, rng)
+            t["noise"] += time.perf_counter() - t0
+        if rn <= opt.rtol * max(np.linalg.norm(out["f_int"]), out["load_norm"]):
+            return U, out, it, hist, t, "residual"
+        low = low + 1 if (rn <= opt.noise_factor * noise and it >= 1) else 0
+        if low >= opt.noise_hits:
+            return U, out, it, hist, t, "noise"
+        if it == opt.max_iter or it - last_gain >= opt.stall:
+            break
+        if it >= 2 and rn > opt.divergence * max(hist[0], 1e-300):
+            raise FloatingPointError(f"residual grew from {hist[0]:.3e} to {rn:.3e}")
+        du = _damped_update(problem, U, lam, out, opt, t, state)
+        e = abs(float(du @ out["residual"]))
+        e0 = e if e0 is None else e0
+        U = _line_search(problem, U, du, lam, out) if opt.line_search else problem.nodal(problem.dofs(U) + du, U)
+        if e <= opt.etol * e0 and it >= 1:
+            t0 = time.perf_counter()
+            out = problem.evaluate(U, lam, order=1)
+            t["kernel_assembly"] += time.perf_counter() - t0
+            hist.append(float(np.linalg.norm(out["residual"][problem.free])))
+            return U, out, it + 1, hist, t, "energy"
+    if opt.fallback is not None and best[0] <= opt.fallback:
+        return best[1], best[2], len(hist) - 1, hist, t, "fallback"
+    raise FloatingPointError(f"no convergence in {len(hist) - 1} iterations (residuals "
+                             f"{['%.2e' % h for h in hist[-3:]]}, noise {noise:.2e})")
+
+
+def solve_steps(problem, n_steps, options=None, callback=None, U0=None, lam0=0.0, lam_end=1.0):
+    """Load stepping λ: ``lam0`` → ``lam_end`` in nominally ``n_steps`` increments from state ``U0``
+    (default the reference state) with :class:`EnergyNewton` options; returns the StepResults (step 0 =
+    the start).  ``StepResult.timings`` holds kernel_assembly, solve, noise (seconds) and ``criterion``
+    (which test ended the step).  Raises ConvergenceError (with every converged step already passed to
+    ``callback``) when a step fails after ``max_cuts`` halvings."""
+    from .solvers import StepResult
+    opt = options or EnergyNewton()
+    if isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral) or n_steps < 1:
+        raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
+    problem.check_supported()
+    rng = np.random.default_rng(0)
+    U = problem.impose(np.zeros((problem.n_nodes, 4)) if U0 is None else np.array(U0, dtype=float), lam0)
+    out = problem.evaluate(U, lam0, order=1)
+    results = [StepResult(0, lam0, U, 0, [], out["energy"], out["external"], out["f_int"], 0.0)]
+    if callback:
+        callback(results[0])
+    span = lam_end - lam0
+    dl_max = span / n_steps
+    dl, lam, cuts, prev, crawling = dl_max, lam0, 0, None, 0
+    while (lam_end - lam) * np.sign(span) > 1e-14 * abs(span):
+        step = dl if abs(lam_end - lam) > abs(dl) * (1 + 1e-12) else lam_end - lam
+        t0 = time.perf_counter()
+        U_start = results[-1].U
+        guess = U_start
+        if opt.predictor and prev is not None:
+            guess = U_start + (step / (results[-1].lam - prev.lam)) * (U_start - prev.U)
+        try:
+            Un, out, its, hist, tim, how = _newton_energy(problem, guess, lam + step, opt, rng)
+        except FloatingPointError as err:
+            cuts += 1
+            if cuts > opt.max_cuts:
+                report = dict(last_converged_lambda=lam, attempted_lambda=lam + step, error=str(err),
+                              cut_backs=cuts - 1)
+                raise ConvergenceError(f"step to lambda={lam + step:.6g} failed after {cuts - 1} cut-backs: "
+                                       f"{err}", report) from err
+            dl = step / 2
+            continue
+        lam += step
+        cuts = 0
+        crawling = crawling + 1 if abs(step) < 1e-3 * abs(dl_max) else 0
+        prev = results[-1]
+        tim["criterion"] = how
+        res = StepResult(len(results), lam, Un, its, hist, out["energy"], out["external"], out["f_int"],
+                         time.perf_counter() - t0, tim)
+        results.append(res)
+        if callback:
+            callback(res)
+        if crawling >= opt.crawl:
+            raise ConvergenceError(f"stuck at lambda={lam:.6g}: {crawling} consecutive steps below 1e-3 of the "
+                                   "nominal increment", dict(last_converged_lambda=lam, crawl=crawling))
+        dl = np.sign(span) * min(abs(step) * opt.growth, abs(dl_max))
+    return results
+
+
+# ------------------------------------------------------------------------------------------------------------
 # driver
 # ------------------------------------------------------------------------------------------------------------
 
@@ -517,11 +812,12 @@ def _peak_rss_mb():
 
 def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, name="run", options=None,
                  progress=True, xdmf=True, xdmf_every=1, energy_density=True, effects=None, stream=None,
-                 unsupported="drop"):
+                 unsupported="drop", grip="pin"):
     """Run a box test on ``nm`` and write its results.
 
-    Load stepping with ``solvers.solve`` (``n_steps`` nominal increments to ``max_strain``; cut-backs as
-    in NewtonOptions).  Each converged step is appended to ``out_dir/name.csv`` (one flushed row per
+    Load stepping (``n_steps`` nominal increments to ``max_strain``) by :func:`solve_steps` with
+    ``options`` (:class:`EnergyNewton`, default) or by ``solvers.solve`` if ``options`` is a
+    ``solvers.NewtonOptions``.  Each converged step is appended to ``out_dir/name.csv`` (one flushed row per
     step, columns :func:`step_columns`) and, if ``xdmf``, every ``xdmf_every``-th step (and the last) to
     the XDMF series ``out_dir/name.xdmf`` (every patch sampled at 8 segments per element; point fields
     displacement (3) and twist; cell fields role (0 beam, 1 fibre, 2 arc, 3 strip), fibre id, and the
@@ -537,7 +833,7 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
         raise ValueError(f"xdmf_every must be an integer >= 1, got {xdmf_every!r}")
     stream = stream or sys.stdout
     t_start = time.perf_counter()
-    bl = box_scene(nm, mode, max_strain, effects=effects, unsupported=unsupported)
+    bl = box_scene(nm, mode, max_strain, effects=effects, unsupported=unsupported, grip=grip)
     nm = bl.nm
     t0 = time.perf_counter()
     problem = Problem(bl.scene)
@@ -555,19 +851,34 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
     t_write = [0.0]
     last = [None]
 
+    written = dict(t=None, n=0, failed=None)
+
     def write_xdmf(res):
+        # XDMF names its datasets by the time value: skip steps that advanced the strain by less than
+        # 1e-7 of max_strain (cut-backs at an instability), whose names could collide
+        tval = float(bl.strain(res.lam))
+        if written["failed"] or (written["t"] is not None and
+                                 abs(tval - written["t"]) < 1e-7 * abs(bl.max_strain)):
+            return
         t = time.perf_counter()
         cf = dict(role=sampler.role, fibre=sampler.fibre)
         if energy_density:
             ed = sampler.energy_density(problem, res.U)
             cf.update(energy_membrane=ed[:, 0], energy_bending=ed[:, 1], energy_torsion=ed[:, 2])
-        series.write(bl.strain(res.lam), dict(displacement=sampler.displacement(res.U),
-                                              twist=sampler.twist(res.U)), cf)
+        try:
+            series.write(tval, dict(displacement=sampler.displacement(res.U), twist=sampler.twist(res.U)), cf)
+            written.update(t=tval, n=written["n"] + 1)
+        except RuntimeError as err:  # keep the run (and the CSV) going; report it
+            written["failed"] = f"XDMF output stopped at strain {tval}: {err}"
+            print(f"[{name}] {written['failed']}", file=stream, flush=True)
         t_write[0] += time.perf_counter() - t
+
+    kept = []
 
     def callback(res):
         row = step_row(bl, problem, res)
         rows.append(row)
+        kept.append(res)
         last[0] = res
         if table is not None:
             t = time.perf_counter()
@@ -582,21 +893,27 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
                   f"  its {res.iterations:2d}  {res.seconds:6.2f}s", file=stream, flush=True)
 
     error = None
-    results = []
     try:
-        results = solve(problem, n_steps=n_steps, options=options or NewtonOptions(), callback=callback)
+        if options is None or isinstance(options, EnergyNewton):
+            solve_steps(problem, n_steps, options, callback)
+        else:
+            solve(problem, n_steps=n_steps, options=options, callback=callback)
     except ConvergenceError as err:
         error = dict(err.report)
         if progress:
             print(f"[{name}] stopped: {err}", file=stream, flush=True)
     if series is not None and last[0] is not None and last[0].step % xdmf_every != 0:
         write_xdmf(last[0])
+    if series is not None:
+        series.close()
     wall = time.perf_counter() - t_start
     summary = summarise(bl, problem, rows, wall, t_setup, t_write[0], error)
+    summary["xdmf_steps"] = written["n"]
+    summary["xdmf_error"] = written["failed"]
     if out_dir is not None:
         from .io import write_json
         write_json(Path(out_dir) / f"{name}_summary.json", summary)
-    return BoxRun(rows, cols, summary, bl, problem, results, error)
+    return BoxRun(rows, cols, summary, bl, problem, kept, error)
 
 
 def _interp(strain, y, at):
@@ -615,7 +932,7 @@ def summarise(bl, problem, rows, wall, t_setup=0.0, t_write=0.0, error=None):
     ts = sum(r["t_solve"] for r in steps)
     n_it = int(its.sum())
     n_eval = n_it + len(steps)  # one more evaluation than solves per step
-    out = dict(mode=bl.mode, max_strain=bl.max_strain, n_dofs=int(problem.n_dofs), effects=problem.effects,
+    out = dict(mode=bl.mode, grip=bl.grip, max_strain=bl.max_strain, n_dofs=int(problem.n_dofs), effects=problem.effects,
                n_nodes=int(problem.n_nodes), counts=bl.nm.counts, radius=bl.nm.radius, E=bl.nm.material.E,
                nu=bl.nm.material.nu, degree=bl.nm.degree, h=bl.nm.h,
                undulation=None if bl.nm.undulation is None else dict(
@@ -631,12 +948,15 @@ def summarise(bl, problem, rows, wall, t_setup=0.0, t_write=0.0, error=None):
                time_per_iteration_solve=ts / max(n_it, 1),
                peak_rss_mb=_peak_rss_mb(),
                max_balance_rel=float(max((r["balance_rel"] for r in steps), default=0.0)),
+               converged_by={k: sum(1 for r in steps if r.get("converged_by") == k)
+                             for k in sorted({r.get("converged_by", "") for r in steps})},
                bridges=[{k: v for k, v in b.items()} for b in bl.bridges],
                dropped_fibres=list(bl.dropped),
                error=error)
     if len(steps):
         fm = [r["frac_membrane"] for r in rows]
         out["transition_strain"] = transition_strain(strain, fm)
+        out["transition_strain_nobridge"] = transition_strain(strain, [r["frac_membrane_nobridge"] for r in rows])
         for face, c in bl.loaded:
             key = f"sigma_{face}_{_COMP[c]}_over_E"
             out[key] = {f"{int(round(100 * a))}%": _interp(strain, [r[key] for r in rows], a)
@@ -644,7 +964,9 @@ def summarise(bl, problem, rows, wall, t_setup=0.0, t_write=0.0, error=None):
             for pre in ("bridge", "bridge2"):
                 sh = [abs(r[f"{pre}_share_{face}_{_COMP[c]}"]) for r in steps]
                 out[f"max_{pre}_share_{face}_{_COMP[c]}"] = float(max(sh)) if sh else 0.0
-        out["fractions_at"] = {f"{int(round(100 * a))}%": {t: _interp(strain, [r[f"frac_{t}"] for r in rows], a)
-                                                          for t in ("membrane", "bending", "torsion")}
-                               for a in (0.005, 0.02, 0.05, 0.1, 0.2, 0.5)}
+        for suffix in ("", "_nobridge"):
+            out["fractions_at" + suffix] = {
+                f"{100 * a:g}%": {t: _interp(strain, [r[f"frac_{t}{suffix}"] for r in rows], a)
+                                  for t in ("membrane", "bending", "torsion")}
+                for a in (0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5)}
     return out

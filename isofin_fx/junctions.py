@@ -60,6 +60,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import curves
+from .curves import Curve
 from .model import Material, Model, circular_section
 from .network import FibreNetwork
 
@@ -133,7 +134,8 @@ class NetworkModel:
     fibre_patch : (m,) patch id of each network fibre; fibre_ends : (m, 2) model node of each fibre end
     (network order of the ends); node_map : (n_net,) model node of each untrimmed network node (face nodes,
     dangling ends), −1 at junctions; junctions : list of :class:`Junction`; arcs, strips : patch ids;
-    undulation : the Undulation used (or None) and ``wave_numbers`` (m, 2) (undulated only);
+    undulation : the Undulation used (or None), ``wave_numbers`` (m, 2) and ``frames`` (m, 3, 3) (rows n1,
+    n2, n3 of each fibre's local frame) (undulated only);
     counts : summary numbers (see :func:`build_model`).
     """
 
@@ -154,6 +156,7 @@ class NetworkModel:
     strips: list
     undulation: Undulation = None
     wave_numbers: np.ndarray = None
+    frames: np.ndarray = None
     counts: dict = field(default_factory=dict)
     params: dict = field(default_factory=dict)
     excluded: tuple = ()
@@ -206,6 +209,15 @@ def undulated_fibre(A, B, degree, n_elements, amplitude, wave_numbers, n2):
     pts[0], pts[-1] = A, B  # exact ends (sin(2π n) with half-integer n is only ~1e-16)
     ell = np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()
     return curves.interpolate(pts, degree, end_derivatives=(ell * n1, ell * n1))
+
+
+def _line(A, B, degree, n_el):
+    """curves.line with its end control points set exactly to A and B (line() computes the last one as
+    A + 1·(B − A), which can differ from B by an ulp; face nodes must stay exactly on their face)."""
+    c = curves.line(A, B, degree=degree, n_elements=n_el)
+    P = c.points.copy()
+    P[0], P[-1] = A, B
+    return Curve(c.degree, c.knots, P, c.weights)
 
 
 def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_factor=0.01,
@@ -297,6 +309,7 @@ def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_fac
     fibre_patch = np.full(len(fib), -1, dtype=np.int64)
     fibre_ends = np.full((len(fib), 2), -1, dtype=np.int64)
     waves = np.zeros((len(fib), 2)) if undulation is not None else None
+    frames = np.zeros((len(fib), 3, 3)) if undulation is not None else None
     for i, (a, b) in enumerate(fib.tolist()):
         d = (x[b] - x[a]) / L[i]
         A = x[a] + delta * d if is_junction[a] else x[a].copy()
@@ -306,7 +319,7 @@ def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_fac
         if undulation is None:
             if excluded[i]:
                 continue
-            curve = curves.line(A, B, degree=int(degree), n_elements=n_el)
+            curve = _line(A, B, int(degree), n_el)
         else:
             g = rng.standard_normal(3)
             n2 = np.cross(d, g)
@@ -315,10 +328,11 @@ def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_fac
             if periods is not None:
                 wn = tuple(periods[i])
             waves[i] = wn
+            frames[i] = d, n2, np.cross(d, n2)
             amp = undulation.amplitude * Lt if undulation.relative else undulation.amplitude
             if excluded[i]:
                 continue
-            curve = (curves.line(A, B, degree=int(degree), n_elements=n_el) if amp == 0 else
+            curve = (_line(A, B, int(degree), n_el) if amp == 0 else
                      undulated_fibre(A, B, int(degree), n_el, amp, wn, n2))
         shared = {}
         if node_map[a] >= 0:
@@ -397,4 +411,4 @@ def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_fac
                   delta=delta, L_min=L_min, n_nodes=int(model.n_nodes), n_patches=len(model.patches))
     return NetworkModel(model, network, float(r), section, material, int(degree), float(h), delta,
                         float(trim_factor), fibre_patch, fibre_ends, node_map, junctions, arcs, strips,
-                        undulation, waves, counts, params, tuple(np.flatnonzero(excluded).tolist()))
+                        undulation, waves, frames, counts, params, tuple(np.flatnonzero(excluded).tolist()))
