@@ -32,7 +32,7 @@ Boundary conditions (``isofin_fx.boxload``, mode BIAX)
 The control points on x = 0 and y = 0 are fixed (translations and twist); those on x = 1 move by
 (ε, 0, 0) and those on y = 1 by (0, ε, 0) (grips: no transverse motion, no twist); z faces free.  The
 strain ε goes to ``--max-strain`` (0.5) in ``--steps`` (100) load increments with Newton's method and
-halving cut-backs.  ``--criterion``: ``energy`` (default, ``boxload.EnergyNewton``): |du·R| ≤ 1e-12 of the
+halving cut-backs.  ``--criterion``: ``energy`` (default, ``NewtonOptions.for_networks()``): |du·R| ≤ 1e-12 of the
 step's first iteration, or the residual at its round-off floor (measured each step), or, at
 instabilities ("fallback" steps, counted), the best iterate if its residual ratio is below the
 reference code's 5e-3.  The junction arcs are ~1e10 times stiffer than the fibres' bending, so the
@@ -62,7 +62,7 @@ from pathlib import Path
 
 import numpy as np
 
-from isofin_fx.boxload import EnergyNewton, Sampler, run_box_test
+from isofin_fx.boxload import Sampler, run_box_test
 from isofin_fx.io import write_json
 from isofin_fx.junctions import Undulation, build_model
 from isofin_fx.network import load, load_mat, radius_from_volume_fraction
@@ -94,7 +94,7 @@ args = parser.parse_args()
 
 out = Path(args.out)
 cases = ["straight", "undulated", "generated"] if args.case == "all" else [args.case]
-options = (EnergyNewton(line_search=args.line_search) if args.criterion == "energy" else
+options = (NewtonOptions.for_networks(line_search=args.line_search) if args.criterion == "energy" else
            NewtonOptions(criterion=args.criterion, rtol=1e-6, utol=1e-9, line_search=args.line_search))
 summaries, curves = {}, {}
 for case in cases:

@@ -61,7 +61,7 @@ from .problem import Problem
 from .scene import Scene
 from .solvers import ConvergenceError, NewtonOptions, solve
 
-__all__ = ["FACES", "MODES", "GRIPS", "BoxLoad", "BoxRun", "EnergyNewton", "solve_steps", "face_nodes", "box_scene", "run_box_test", "unsupported_fibres",
+__all__ = ["FACES", "MODES", "GRIPS", "BoxLoad", "BoxRun", "face_nodes", "box_scene", "run_box_test", "unsupported_fibres",
            "patch_forces", "patch_energies", "bridging_fibres", "Sampler", "transition_strain"]
 
 FACES = ("x0", "x1", "y0", "y1", "z0", "z1")
@@ -564,227 +564,6 @@ class Sampler:
 
 
 # ------------------------------------------------------------------------------------------------------------
-# Newton with a round-off-aware convergence test
-# ------------------------------------------------------------------------------------------------------------
-
-@dataclass
-class EnergyNewton:
-    """Newton options of :func:`solve_steps` (load stepping for displacement-controlled box tests).
-
-    Why not ``solvers.NewtonOptions``: the junction arcs and strips are ~1e10 times stiffer than the
-    fibres' bending (arc bending 100 EI/ℓ³ with arc lengths ℓ ~ 1e-4), so rounding the unit-box
-    coordinates (ε|x| ≈ 1e-16) puts a noise floor of ~1e-6 on the residual — above 1e-10 ‖f_int‖ at
-    every strain of an r = 1e-3 network and above the reference code's 5e-3 ratio at its first steps —
-    and the noise-driven updates (1e-11 – 1e-9) defeat update-size tests.  The noise is self-equilibrated
-    per element, so it neither moves the solution nor the face reactions; the tests here ignore it:
-
-    * energy: |du_k · R_k| ≤ ``etol`` · |du_0 · R_0| of the step (Bathe's energy criterion: round-off in
-      stiff directions contributes R²/K ≈ 1e-22 and drops out), the update du_k is applied; or
-    * residual: ‖R_free‖ ≤ ``rtol`` · ‖f_int‖; or
-    * noise floor: ‖R_free‖ ≤ ``noise_factor`` × the residual noise (the change of R under a random
-      1-ulp perturbation of the coordinates, measured at the start of each step) on ``noise_hits``
-      consecutive iterations after the first correction (iterating further only feeds the noise into
-      near-singular modes, which near a bifurcation or limit point makes Newton wander);
-    * fallback (``fallback``, default 5e-3, None to disable): if ``max_iter`` iterations pass without
-      any of these, or the smallest residual has not halved for ``stall`` iterations, the iterate
-      with the smallest residual is accepted when its max|R_free| is below ``fallback`` × ‖f_int‖₂ — the reference code's residual ratio (formulation §8) — and the step is
-      marked "fallback" (counted in the run summary) instead of being cut back.  Such steps occur at
-      instabilities (a fibre snapping through, a loop forming at a pinned face end).
-
-    ``damping`` (default off: in the network runs it was slower and not more robust overall, although it
-    converges some steps that plain Newton does not): Levenberg–Marquardt safeguard.  An update that
-    raises the total energy (beyond 1e-11 of it, the round-off of the sum) is rejected and recomputed
-    with the tangent's diagonal
-    scaled by (1 + μ), μ = 1e-4, ×10 per rejection, ÷10 per accepted update down to 0 (pure Newton).
-    The fixed points are those of Newton's method (R = 0), only the path changes: near a bifurcation or
-    limit point, where the tangent is nearly singular and Newton's update is dominated by the residual's
-    round-off in the near-null mode, the damped update stays bounded and descends in energy.
-
-    Defaults are production settings (they took Case2 straight to 50 % strain); with them a step may
-    end while the smooth part of R is still up to ~10× the noise (face-force balance ~1e-4 at the first
-    steps, where the forces are ~1e-4).  Verification settings: ``EnergyNewton(etol=1e-14,
-    noise_hits=2, fallback=None)`` (balance ≤ 1e-8 in the tests); the path through the instabilities of
-    a network (and so how far a run gets) depends on such details.
-
-    The step control is that of ``solvers.solve``: secant predictor, halving cut-back on failure (at most
-    ``max_cuts`` in a row), growth by ``growth`` after success up to the nominal increment; the run
-    stops (ConvergenceError) after ``crawl`` consecutive steps shorter than 1e-3 of the nominal one
-    (stuck at an instability that cut-backs do not pass).
-    """
-
-    etol: float = 1e-12
-    rtol: float = 1e-10
-    noise_factor: float = 10.0
-    noise_hits: int = 1
-    fallback: float = 5e-3
-    stall: int = 30
-    crawl: int = 25
-    max_iter: int = 30
-    damping: bool = False
-    max_cuts: int = 10
-    growth: float = 2.0
-    predictor: bool = True
-    line_search: bool = False
-    divergence: float = 1e8
-
-    def __post_init__(self):
-        for name in ("etol", "rtol"):
-            v = getattr(self, name)
-            if not (0 < v < 1):
-                raise ValueError(f"{name} must lie in (0, 1), got {v}")
-        if self.max_iter < 1 or self.max_cuts < 0 or self.growth < 1:
-            raise ValueError("max_iter must be >= 1, max_cuts >= 0 and growth >= 1")
-
-
-def _noise(problem, U, lam, out, rng):
-    """‖ΔR_free‖ under a random 1-ulp relative perturbation of the current coordinates (translations)."""
-    X = problem.scene.model.X
-    Up = U.copy()
-    Up[:, :3] += (np.abs(X) + np.abs(U[:, :3])) * np.finfo(float).eps * rng.uniform(-1, 1, X.shape)
-    r = problem.evaluate(Up, lam, order=1)["residual"]
-    return float(np.linalg.norm((r - out["residual"])[problem.free]))
-
-
-def _damped_update(problem, U, lam, out, opt, t, state):
-    """Newton update, with the Levenberg–Marquardt energy safeguard of :class:`EnergyNewton` if
-    ``opt.damping``.  ``out`` must hold the tangent of U (BCs not applied yet)."""
-    while True:
-        if state["mu"] > 0:
-            d = problem.A.getDiagonal()
-            d.scale(1.0 + state["mu"])
-            problem.A.setDiagonal(d)
-        t0 = time.perf_counter()
-        du = problem.solve_linear(-out["residual"])
-        t["solve"] += time.perf_counter() - t0
-        if not opt.damping:
-            return du
-        E0 = float(out["energy"].sum() + out["external"])
-        t0 = time.perf_counter()
-        try:
-            o = problem.evaluate(problem.nodal(problem.dofs(U) + du, U), lam, order=0)
-            E1 = float(o["energy"].sum() + o["external"])
-        except FloatingPointError:
-            E1 = math.inf
-        t["kernel_assembly"] += time.perf_counter() - t0
-        if E1 <= E0 + 1e-11 * abs(E0):
-            state["mu"] = state["mu"] / 10 if state["mu"] > 1e-8 else 0.0
-            return du
-        state["rejected"] += 1
-        state["mu"] = 1e-4 if state["mu"] == 0 else 10 * state["mu"]
-        if state["mu"] > 1e6:
-            raise FloatingPointError("no energy-decreasing update (damping μ > 1e6)")
-        t0 = time.perf_counter()
-        problem.evaluate(U, lam, order=2)  # fresh tangent (the last solve applied the BCs to it)
-        t["kernel_assembly"] += time.perf_counter() - t0
-
-
-def _newton_energy(problem, U0, lam, opt, rng):
-    from .solvers import _line_search
-    U = problem.impose(U0, lam)
-    hist = []
-    t = dict(kernel_assembly=0.0, solve=0.0, noise=0.0)
-    e0, noise, low = None, None, 0
-    best = (np.inf, None, None)
-    last_gain = 0
-    state = dict(mu=0.0, rejected=0)
-    for it in range(opt.max_iter + 1):
-        t0 = time.perf_counter()
-        out = problem.evaluate(U, lam, order=2)
-        t["kernel_assembly"] += time.perf_counter() - t0
-        rn = float(np.linalg.norm(out["residual"][problem.free]))
-        if not np.isfinite(rn):
-            raise FloatingPointError("residual is NaN/inf")
-        hist.append(rn)
-        rmax = float(np.abs(out["residual"][problem.free]).max()) / max(np.linalg.norm(out["f_int"]), 1e-300)
-        if rmax < 0.5 * best[0]:
-            last_gain = it
-        if rmax < best[0]:
-            best = (rmax, U, out)
-        if noise is None:
-            t0 = time.perf_counter()
-            noise = _noise(problem, U, lam, out, rng)
-            t["noise"] += time.perf_counter() - t0
-        if rn <= opt.rtol * max(np.linalg.norm(out["f_int"]), out["load_norm"]):
-            return U, out, it, hist, t, "residual"
-        low = low + 1 if (rn <= opt.noise_factor * noise and it >= 1) else 0
-        if low >= opt.noise_hits:
-            return U, out, it, hist, t, "noise"
-        if it == opt.max_iter or it - last_gain >= opt.stall:
-            break
-        if it >= 2 and rn > opt.divergence * max(hist[0], 1e-300):
-            raise FloatingPointError(f"residual grew from {hist[0]:.3e} to {rn:.3e}")
-        du = _damped_update(problem, U, lam, out, opt, t, state)
-        e = abs(float(du @ out["residual"]))
-        e0 = e if e0 is None else e0
-        U = _line_search(problem, U, du, lam, out) if opt.line_search else problem.nodal(problem.dofs(U) + du, U)
-        if e <= opt.etol * e0 and it >= 1:
-            t0 = time.perf_counter()
-            out = problem.evaluate(U, lam, order=1)
-            t["kernel_assembly"] += time.perf_counter() - t0
-            hist.append(float(np.linalg.norm(out["residual"][problem.free])))
-            return U, out, it + 1, hist, t, "energy"
-    if opt.fallback is not None and best[0] <= opt.fallback:
-        return best[1], best[2], len(hist) - 1, hist, t, "fallback"
-    raise FloatingPointError(f"no convergence in {len(hist) - 1} iterations (residuals "
-                             f"{['%.2e' % h for h in hist[-3:]]}, noise {noise:.2e})")
-
-
-def solve_steps(problem, n_steps, options=None, callback=None, U0=None, lam0=0.0, lam_end=1.0):
-    """Load stepping λ: ``lam0`` → ``lam_end`` in nominally ``n_steps`` increments from state ``U0``
-    (default the reference state) with :class:`EnergyNewton` options; returns the StepResults (step 0 =
-    the start).  ``StepResult.timings`` holds kernel_assembly, solve, noise (seconds) and ``criterion``
-    (which test ended the step).  Raises ConvergenceError (with every converged step already passed to
-    ``callback``) when a step fails after ``max_cuts`` halvings."""
-    from .solvers import StepResult
-    opt = options or EnergyNewton()
-    if isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral) or n_steps < 1:
-        raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
-    problem.check_supported()
-    rng = np.random.default_rng(0)
-    U = problem.impose(np.zeros((problem.n_nodes, 4)) if U0 is None else np.array(U0, dtype=float), lam0)
-    out = problem.evaluate(U, lam0, order=1)
-    results = [StepResult(0, lam0, U, 0, [], out["energy"], out["external"], out["f_int"], 0.0)]
-    if callback:
-        callback(results[0])
-    span = lam_end - lam0
-    dl_max = span / n_steps
-    dl, lam, cuts, prev, crawling = dl_max, lam0, 0, None, 0
-    while (lam_end - lam) * np.sign(span) > 1e-14 * abs(span):
-        step = dl if abs(lam_end - lam) > abs(dl) * (1 + 1e-12) else lam_end - lam
-        t0 = time.perf_counter()
-        U_start = results[-1].U
-        guess = U_start
-        if opt.predictor and prev is not None:
-            guess = U_start + (step / (results[-1].lam - prev.lam)) * (U_start - prev.U)
-        try:
-            Un, out, its, hist, tim, how = _newton_energy(problem, guess, lam + step, opt, rng)
-        except FloatingPointError as err:
-            cuts += 1
-            if cuts > opt.max_cuts:
-                report = dict(last_converged_lambda=lam, attempted_lambda=lam + step, error=str(err),
-                              cut_backs=cuts - 1)
-                raise ConvergenceError(f"step to lambda={lam + step:.6g} failed after {cuts - 1} cut-backs: "
-                                       f"{err}", report) from err
-            dl = step / 2
-            continue
-        lam += step
-        cuts = 0
-        crawling = crawling + 1 if abs(step) < 1e-3 * abs(dl_max) else 0
-        prev = results[-1]
-        tim["criterion"] = how
-        res = StepResult(len(results), lam, Un, its, hist, out["energy"], out["external"], out["f_int"],
-                         time.perf_counter() - t0, tim)
-        results.append(res)
-        if callback:
-            callback(res)
-        if crawling >= opt.crawl:
-            raise ConvergenceError(f"stuck at lambda={lam:.6g}: {crawling} consecutive steps below 1e-3 of the "
-                                   "nominal increment", dict(last_converged_lambda=lam, crawl=crawling))
-        dl = np.sign(span) * min(abs(step) * opt.growth, abs(dl_max))
-    return results
-
-
-# ------------------------------------------------------------------------------------------------------------
 # driver
 # ------------------------------------------------------------------------------------------------------------
 
@@ -815,9 +594,8 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
                  unsupported="drop", grip="pin"):
     """Run a box test on ``nm`` and write its results.
 
-    Load stepping (``n_steps`` nominal increments to ``max_strain``) by :func:`solve_steps` with
-    ``options`` (:class:`EnergyNewton`, default) or by ``solvers.solve`` if ``options`` is a
-    ``solvers.NewtonOptions``.  Each converged step is appended to ``out_dir/name.csv`` (one flushed row per
+    Load stepping (``n_steps`` nominal increments to ``max_strain``) by ``solvers.solve`` with
+    ``options`` (default ``NewtonOptions.for_networks()``).  Each converged step is appended to ``out_dir/name.csv`` (one flushed row per
     step, columns :func:`step_columns`) and, if ``xdmf``, every ``xdmf_every``-th step (and the last) to
     the XDMF series ``out_dir/name.xdmf`` (every patch sampled at 8 segments per element; point fields
     displacement (3) and twist; cell fields role (0 beam, 1 fibre, 2 arc, 3 strip), fibre id, and the
@@ -894,10 +672,7 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
 
     error = None
     try:
-        if options is None or isinstance(options, EnergyNewton):
-            solve_steps(problem, n_steps, options, callback)
-        else:
-            solve(problem, n_steps=n_steps, options=options, callback=callback)
+        solve(problem, n_steps=n_steps, options=options or NewtonOptions.for_networks(), callback=callback)
     except ConvergenceError as err:
         error = dict(err.report)
         if progress:

@@ -4,6 +4,8 @@ Load factor λ scales every load and every prescribed value of the scene.  Displ
 whose driving DOF is prescribed (the load that goes with it is the reaction there); arc-length
 continuation (Crisfield's cylindrical constraint) follows load-controlled scenes through limit points.
 """
+import math
+import numbers
 import time
 from dataclasses import dataclass, field
 
@@ -21,36 +23,87 @@ class ConvergenceError(RuntimeError):
 
 @dataclass
 class NewtonOptions:
-    """Convergence and step control.
+    """Convergence and step control of :func:`newton`, :func:`solve` and :func:`arc_length`.
 
-    ``criterion="tight"`` (default, for verification): ‖R_free‖₂ ≤ rtol · max(‖f_int‖₂, ‖loads‖₂), or
-    below the round-off floor 1e3 · ε · ‖Σ|f_e|‖₂ of the assembled element forces, or a last update
-    max|du| ≤ utol · (model size) once the residual has stalled at round-off.
-    ``criterion="paper"``: the reference code's ratios (formulation.md §8): max|R_free| / ‖f_int‖₂ < 5e-3
-    and max|du| / max|U − U_prev| < 1e-2 on translations, checked from the 2nd iteration on.
+    Convergence criteria (``criterion``):
+
+    * ``"tight"`` (default, for verification): ‖R_free‖₂ ≤ rtol · max(‖f_int‖₂, ‖loads‖₂), or below the
+      round-off floor 1e3 · ε · ‖Σ|f_e|‖₂ of the assembled element forces, or a last update
+      max|du| ≤ utol · (model size) once the residual has stalled at round-off.
+    * ``"paper"``: the reference code's ratios (formulation.md §8): max|R_free| / ‖f_int‖₂ < 5e-3 and
+      max|du| / max|U − U_prev| < 1e-2 on translations, checked from the 2nd iteration on.
+    * ``"energy"`` (for networks, :meth:`for_networks`): junction arcs and strips are ~1e10 times stiffer
+      than the fibres' bending, so rounding the coordinates (ε|x|) puts a noise floor on R far above any
+      fixed relative tolerance, and noise-driven updates defeat update-size tests.  The noise is
+      self-equilibrated per element (it moves neither the solution nor the face reactions), so the step
+      ends when (a) |du_k·R_k| ≤ ``etol`` · |du_0·R_0| (Bathe's energy criterion: round-off in stiff
+      directions contributes R²/K and drops out; du_k is applied), or (b) ‖R_free‖ ≤ rtol · ‖f_int‖, or
+      (c) ‖R_free‖ ≤ ``noise_factor`` × the residual noise (the change of R under a random 1-ulp
+      perturbation of the coordinates, measured once per step) on ``noise_hits`` consecutive iterations
+      after the first correction (iterating on only feeds noise into near-singular modes).
+
+    Fallback (any criterion; ``fallback=None`` disables it): when ``max_iter`` iterations pass, or the
+    smallest residual has not halved for ``stall`` iterations, the iterate with the smallest
+    max|R_free| / ‖f_int‖₂ is accepted if that ratio is ≤ ``fallback`` (the reference code's 5e-3) and the
+    step is marked "fallback" in ``StepResult.timings["criterion"]`` instead of being cut back.  Such steps
+    happen at instabilities of networks (a fibre snapping through, a loop forming at a gripped end).
+
+    ``damping``: Levenberg–Marquardt safeguard — an update raising the total energy (beyond 1e-11 of it) is
+    recomputed with the tangent's diagonal scaled by (1 + μ), μ = 1e-4, ×10 per rejection, ÷10 per
+    accepted update down to 0.  Fixed points are Newton's (R = 0), only the path changes.
+    ``line_search``: backtrack (halving, ≤ 6 times) while the update raises the total energy.
+
+    Step control (:func:`solve`): secant predictor, halving cut-back on failure (at most ``max_cuts`` in a
+    row), growth by ``growth`` after success up to the nominal increment; the run stops (ConvergenceError)
+    after ``crawl`` consecutive steps shorter than 1e-3 of the nominal one.
     """
 
     rtol: float = 1e-10
     utol: float = 1e-12  # negligible update, relative to the model size (and in radians for twists)
     criterion: str = "tight"
+    etol: float = 1e-12
+    noise_factor: float = 10.0
+    noise_hits: int = 1
+    fallback: float = None
+    stall: int = 30
     max_iter: int = 30
     max_cuts: int = 8
     growth: float = 2.0
+    crawl: int = 25
     predictor: bool = True  # secant extrapolation from the last two converged steps
     divergence: float = 1e8  # residual growth over the first iteration's that counts as divergence
-    line_search: bool = False  # backtrack (halving, ≤ 6 times) while the update raises the total energy
+    line_search: bool = False
+    damping: bool = False
 
     def __post_init__(self):
-        if self.criterion not in ("tight", "paper"):
-            raise ValueError(f"unknown convergence criterion {self.criterion!r}; use 'tight' or 'paper'")
-        if not (0 < self.rtol < 1):
-            raise ValueError(f"rtol must lie in (0, 1), got {self.rtol}")
+        if self.criterion not in ("tight", "paper", "energy"):
+            raise ValueError(f"unknown convergence criterion {self.criterion!r}; use 'tight', 'paper' or 'energy'")
+        for name in ("rtol", "etol"):
+            v = getattr(self, name)
+            if not (0 < v < 1):
+                raise ValueError(f"{name} must lie in (0, 1), got {v}")
+        for name in ("max_iter", "max_cuts", "stall", "crawl", "noise_hits"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < (0 if name == "max_cuts" else 1):
+                raise ValueError(f"{name} must be an integer >= {0 if name == 'max_cuts' else 1}, got {v!r}")
+        if not self.growth >= 1:
+            raise ValueError(f"growth must be >= 1, got {self.growth}")
+        if self.fallback is not None and not (0 < self.fallback < 1):
+            raise ValueError(f"fallback must be None or lie in (0, 1), got {self.fallback}")
+
+    @classmethod
+    def for_networks(cls, **kw):
+        """Production settings for fibre networks: energy criterion, fallback at the reference code's
+        5e-3 residual ratio, 10 cut-backs.  Verification: ``for_networks(etol=1e-14, noise_hits=2,
+        fallback=None)``."""
+        return cls(**{**dict(criterion="energy", fallback=5e-3, max_cuts=10), **kw})
 
 
 @dataclass
 class StepResult:
     """One converged step: load factor, nodal state (n_nodes, 4), iterations, residual history, energies
-    (by role and term, see Problem.energy_by_role), external potential, internal force vector, wall time."""
+    (by role and term, see Problem.energy_by_role), external potential, internal force vector, wall time,
+    and ``timings`` (seconds in kernel_assembly, solve, noise; ``criterion``: the test that ended the step)."""
 
     step: int
     lam: float
@@ -85,35 +138,115 @@ def _converged(problem, out, du, U, U_prev, lam, it, opt):
     return np.abs(ri).max() / max(np.linalg.norm(fi), 1e-300) < 5e-3 and dd / max(dU, 1e-300) < 1e-2
 
 
-def newton(problem, U0, lam, opt, U_prev=None):
-    """Newton iterations at fixed λ from ``U0`` (prescribed values imposed first).
+def _noise(problem, U, lam, out):
+    """‖ΔR_free‖ under a random 1-ulp relative perturbation of the current coordinates (translations)."""
+    X = problem.scene.model.X
+    rng = np.random.default_rng(0)
+    Up = U.copy()
+    Up[:, :3] += (np.abs(X) + np.abs(U[:, :3])) * np.finfo(float).eps * rng.uniform(-1, 1, X.shape)
+    r = problem.evaluate(Up, lam, order=1)["residual"]
+    return float(np.linalg.norm((r - out["residual"])[problem.free]))
 
-    Returns (U, out, iterations, residual norms, timings) or raises FloatingPointError on divergence.
+
+def _update(problem, U, lam, out, opt, t, state):
+    """Newton update from the tangent held by ``problem`` (that of U, BCs not applied yet), with the
+    Levenberg–Marquardt energy safeguard if ``opt.damping``."""
+    while True:
+        if state["mu"] > 0:
+            d = problem.A.getDiagonal()
+            d.scale(1.0 + state["mu"])
+            problem.A.setDiagonal(d)
+        t0 = time.perf_counter()
+        du = problem.solve_linear(-out["residual"])
+        t["solve"] += time.perf_counter() - t0
+        if not opt.damping:
+            return du
+        E0 = float(out["energy"].sum() + out["external"])
+        t0 = time.perf_counter()
+        try:
+            o = problem.evaluate(problem.nodal(problem.dofs(U) + du, U), lam, order=0)
+            E1 = float(o["energy"].sum() + o["external"])
+        except FloatingPointError:
+            E1 = math.inf
+        t["kernel_assembly"] += time.perf_counter() - t0
+        if E1 <= E0 + 1e-11 * abs(E0):
+            state["mu"] = state["mu"] / 10 if state["mu"] > 1e-8 else 0.0
+            return du
+        state["mu"] = 1e-4 if state["mu"] == 0 else 10 * state["mu"]
+        if state["mu"] > 1e6:
+            raise FloatingPointError("no energy-decreasing update (damping μ > 1e6)")
+        t0 = time.perf_counter()
+        problem.evaluate(U, lam, order=2)  # fresh tangent (the last solve applied the BCs to it)
+        t["kernel_assembly"] += time.perf_counter() - t0
+
+
+def newton(problem, U0, lam, opt, U_prev=None):
+    """Newton iterations at fixed λ from ``U0`` (prescribed values imposed first), criteria of
+    :class:`NewtonOptions`.
+
+    Returns (U, out, iterations, residual norms, timings) — ``timings["criterion"]`` names the test that
+    ended the iterations — or raises FloatingPointError (divergence, NaN, no convergence).
     """
     U = problem.impose(U0, lam)
     U_prev = U0 if U_prev is None else U_prev
     hist = []
-    t = dict(kernel_assembly=0.0, solve=0.0)
+    t = dict(kernel_assembly=0.0, solve=0.0, noise=0.0)
     du = np.zeros(problem.n_dofs)
+    energy = opt.criterion == "energy"
+    e0, noise, low, last_gain = None, None, 0, 0
+    best = (np.inf, None, None)
+    state = dict(mu=0.0)
+
+    def done(U, out, it, how):
+        t["criterion"] = how
+        return U, out, it, hist, t
+
     for it in range(opt.max_iter + 1):
         t0 = time.perf_counter()
         out = problem.evaluate(U, lam, order=2)
         t["kernel_assembly"] += time.perf_counter() - t0
-        rn = np.linalg.norm(out["residual"][problem.free])
+        rfree = out["residual"][problem.free]
+        rn = float(np.linalg.norm(rfree))
         if not np.isfinite(rn):
             raise FloatingPointError("residual is NaN/inf")
         hist.append(rn)
-        if _converged(problem, out, du, U, U_prev, lam, it, opt):
-            return U, out, it, hist, t
-        if it == opt.max_iter:
+        ratio = float(np.abs(rfree).max(initial=0.0)) / max(np.linalg.norm(out["f_int"]), 1e-300)
+        if ratio < 0.5 * best[0]:
+            last_gain = it
+        if ratio < best[0]:
+            best = (ratio, U, out)
+        if energy:
+            if noise is None:
+                t0 = time.perf_counter()
+                noise = _noise(problem, U, lam, out)
+                t["noise"] += time.perf_counter() - t0
+            if rn <= opt.rtol * max(np.linalg.norm(out["f_int"]), out["load_norm"]):
+                return done(U, out, it, "residual")
+            low = low + 1 if (rn <= opt.noise_factor * noise and it >= 1) else 0
+            if low >= opt.noise_hits:
+                return done(U, out, it, "noise")
+        elif _converged(problem, out, du, U, U_prev, lam, it, opt):
+            return done(U, out, it, opt.criterion)
+        if it == opt.max_iter or it - last_gain >= opt.stall:
             break
         if it >= 2 and rn > opt.divergence * max(hist[0], 1e-300):
             raise FloatingPointError(f"residual grew from {hist[0]:.3e} to {rn:.3e}")
-        t0 = time.perf_counter()
-        du = problem.solve_linear(-out["residual"])
-        t["solve"] += time.perf_counter() - t0
+        du = _update(problem, U, lam, out, opt, t, state)
         U = _line_search(problem, U, du, lam, out) if opt.line_search else problem.nodal(problem.dofs(U) + du, U)
-    raise FloatingPointError(f"no convergence in {opt.max_iter} iterations (residuals {hist[-3:]})")
+        if energy:
+            e = abs(float(du @ out["residual"]))
+            e0 = e if e0 is None else e0
+            if e <= opt.etol * e0 and it >= 1:
+                t0 = time.perf_counter()
+                out = problem.evaluate(U, lam, order=1)
+                t["kernel_assembly"] += time.perf_counter() - t0
+                hist.append(float(np.linalg.norm(out["residual"][problem.free])))
+                return done(U, out, it + 1, "energy")
+    if opt.fallback is not None and best[0] <= opt.fallback:
+        return done(best[1], best[2], len(hist) - 1, "fallback")
+    raise FloatingPointError(f"no convergence in {len(hist) - 1} iterations (residuals "
+                             f"{['%.2e' % h for h in hist[-3:]]}"
+                             + (f", noise {noise:.2e})" if noise is not None else ")"))
 
 
 def _line_search(problem, U, du, lam, out):
@@ -135,28 +268,31 @@ def _line_search(problem, U, du, lam, out):
 
 
 def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None, lam0=0.0):
-    """Load-stepping Newton from λ = ``lam0`` to ``lam_end`` in nominally ``n_steps`` equal steps.
+    """Load-stepping Newton from λ = ``lam0`` to ``lam_end`` in nominally ``n_steps`` equal steps, starting
+    from state ``U0`` (default the reference state).
 
     A failed step (no convergence, NaN, divergence, singular tangent) is retried with half the increment, at
     most ``options.max_cuts`` times in a row; after a success the increment grows by ``options.growth`` up to
     the nominal one; the last step lands exactly on ``lam_end``.  ``callback(result)`` is called with each
     converged :class:`StepResult` before the next step starts (write results there).
 
-    Returns the list of StepResults (including the initial state as step 0).
+    Returns the list of StepResults (including the initial state as step 0); raises ConvergenceError (every
+    converged step already passed to ``callback``) when a step fails after every cut-back or the steps
+    crawl (``options.crawl``).
     """
     opt = options or NewtonOptions()
-    if n_steps < 1:
-        raise ValueError(f"n_steps must be >= 1, got {n_steps}")
+    if isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral) or n_steps < 1:
+        raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
     problem.check_supported()
-    U = np.zeros((problem.n_nodes, 4)) if U0 is None else np.array(U0, dtype=float)
-    out = problem.evaluate(problem.impose(U, lam0), lam0, order=1)
-    results = [StepResult(0, lam0, problem.impose(U, lam0), 0, [], out["energy"], out["external"],
-                          out["f_int"], 0.0)]
+    U = problem.impose(np.zeros((problem.n_nodes, 4)) if U0 is None else np.array(U0, dtype=float), lam0)
+    out = problem.evaluate(U, lam0, order=1)
+    results = [StepResult(0, lam0, U, 0, [], out["energy"], out["external"], out["f_int"], 0.0)]
     if callback:
         callback(results[0])
-    dl_max = (lam_end - lam0) / n_steps
-    dl, lam, cuts, prev = dl_max, lam0, 0, None
-    while (lam_end - lam) * np.sign(dl_max) > 1e-14 * abs(lam_end - lam0):
+    span = lam_end - lam0
+    dl_max = span / n_steps
+    dl, lam, cuts, prev, crawling = dl_max, lam0, 0, None, 0
+    while (lam_end - lam) * np.sign(span) > 1e-14 * abs(span):
         step = dl if abs(lam_end - lam) > abs(dl) * (1 + 1e-12) else lam_end - lam
         t0 = time.perf_counter()
         U_start = results[-1].U
@@ -178,13 +314,19 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
             continue
         lam += step
         cuts = 0
+        crawling = crawling + 1 if abs(step) < 1e-3 * abs(dl_max) else 0
         prev = results[-1]
         res = StepResult(len(results), lam, Un, its, hist, out["energy"], out["external"], out["f_int"],
                          time.perf_counter() - t0, tim)
         results.append(res)
         if callback:
             callback(res)
-        dl = np.sign(dl_max) * min(abs(step) * opt.growth, abs(dl_max))
+        if crawling >= opt.crawl:
+            raise ConvergenceError(f"stuck at lambda={lam:.6g}: {crawling} consecutive steps below 1e-3 of the "
+                                   "nominal increment", dict(last_converged_lambda=lam, crawl=crawling,
+                                                             suggestion="the path may pass an instability: try "
+                                                                        "arc-length control or damping"))
+        dl = np.sign(span) * min(abs(step) * opt.growth, abs(dl_max))
     return results
 
 

@@ -8,16 +8,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from isofin_fx.boxload import (FACES, MODES, EnergyNewton, box_scene, face_forces, face_nodes, run_box_test,
-                               solve_steps, transition_strain, unsupported_fibres)
+from isofin_fx.boxload import (FACES, MODES, box_scene, face_forces, face_nodes, run_box_test, transition_strain,
+                               unsupported_fibres)
 from isofin_fx.io import read_csv
 from isofin_fx.junctions import Undulation, build_model
 from isofin_fx.network import FibreNetwork, load, load_mat, voronoi_network
 from isofin_fx.problem import Problem
+from isofin_fx.solvers import NewtonOptions, solve
 
 REPO = Path(__file__).parents[1]
 CASE2 = REPO.parent / "shared" / "data" / "isofin-networks" / "straight" / "Case2.mat"
-TIGHT = EnergyNewton(etol=1e-14, noise_hits=2, fallback=None)  # verification settings
+TIGHT = NewtonOptions.for_networks(etol=1e-14, noise_hits=2, fallback=None)  # verification settings
 
 
 def _bars():
@@ -107,12 +108,12 @@ def test_reaction_is_the_energy_derivative(small):
     net, nm = small
     bl = box_scene(nm, "BIAX", 0.02)
     pb = Problem(bl.scene)
-    res = solve_steps(pb, 4, options=TIGHT)
+    res = solve(pb, 4, options=TIGHT)
     U, lam = res[-1].U, res[-1].lam
     h = 1e-4
     E = []
     for l2 in (lam - h, lam + h):
-        r = solve_steps(pb, 1, options=TIGHT, U0=U, lam0=lam, lam_end=l2)[-1]
+        r = solve(pb, 1, options=TIGHT, U0=U, lam0=lam, lam_end=l2)[-1]
         E.append(r.energy.sum())
     dE = (E[1] - E[0]) / (2 * h)
     F = face_forces(bl, pb, res[-1].f_int)
