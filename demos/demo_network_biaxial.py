@@ -87,6 +87,8 @@ parser.add_argument("--seed", type=int, default=1, help="undulation seed")
 parser.add_argument("--criterion", default="energy", choices=["energy", "tight", "paper"],
                     help="Newton convergence test (see the docstring)")
 parser.add_argument("--line-search", action="store_true", help="energy backtracking in Newton")
+parser.add_argument("--tangent", default="mip", choices=["mip", "exact"],
+                    help="Newton tangent: mixed integration point (default) or the exact Hessian")
 parser.add_argument("--degree", type=int, default=5)
 parser.add_argument("--h", type=float, default=0.025, help="fibre element size")
 parser.add_argument("--xdmf-every", type=int, default=1, help="write every k-th step to XDMF")
@@ -94,8 +96,10 @@ args = parser.parse_args()
 
 out = Path(args.out)
 cases = ["straight", "undulated", "generated"] if args.case == "all" else [args.case]
-options = (NewtonOptions.for_networks(line_search=args.line_search) if args.criterion == "energy" else
-           NewtonOptions(criterion=args.criterion, rtol=1e-6, utol=1e-9, line_search=args.line_search))
+options = (NewtonOptions.for_networks(line_search=args.line_search, tangent=args.tangent)
+           if args.criterion == "energy" else
+           NewtonOptions(criterion=args.criterion, rtol=1e-6, utol=1e-9, line_search=args.line_search,
+                         tangent=args.tangent))
 summaries, curves = {}, {}
 for case in cases:
     path = NETWORKS[case]

@@ -54,7 +54,7 @@ import scipy.sparse as sp
 from . import nurbs
 from .curves import evaluate
 from .junctions import NetworkModel
-from .kernels import element_kernel
+from .kernels import NO_LIN, element_kernel
 from .model import ROLES
 from .network import FACE_TOL
 from .problem import Problem
@@ -351,7 +351,7 @@ def patch_forces(problem, U, patches):
         En = np.zeros((len(sel), 3))
         take = lambda a: np.ascontiguousarray(a[sel])  # noqa: E731
         element_kernel(X, U, take(g.cells), take(g.sign), take(g.R), take(g.wq), take(g.Q), take(g.nA),
-                       take(g.Mr), take(g.coef), problem.comps, 1, np.zeros((1, 1, 1)), Fe, En)
+                       take(g.Mr), take(g.coef), problem.comps, 1, np.zeros((1, 1, 1)), Fe, En, NO_LIN, False)
         idx = g.cells[sel]
         np.add.at(out, idx, Fe.reshape(len(sel), nen, problem.bs))
     full = np.zeros((problem.n_nodes, 4))
@@ -367,7 +367,7 @@ def patch_energies(problem, U):
     for g in problem.groups:
         En = np.zeros((len(g.cells), 3))
         element_kernel(X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.coef, problem.comps, 0,
-                       np.zeros((1, 1, 1)), np.zeros((1, 1)), En)
+                       np.zeros((1, 1, 1)), np.zeros((1, 1)), En, NO_LIN, False)
         out.append(En)
     return out
 

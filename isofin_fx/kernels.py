@@ -32,6 +32,11 @@ _fast = dict(cache=True, nogil=True, fastmath=False)
 
 # rows of the jet work array: value, gradient (3), Hessian (3×3 row-major) with respect to y
 _T1, _T2, _T3, _S, _ST2, _ST3, _P22, _P33, _P23, _W2, _W3, _IN = range(12)
+# layout of a Gauss point's linearisation (mixed-integration-point tangent, see point_energy): q (8),
+# strains (4), strain gradients (4 × 8), validity flag
+LIN = 45
+_LIN_OK = 44
+NO_LIN = np.zeros((1, 1, LIN))  # the ``lin`` argument of element_kernel when mip is off
 
 
 @numba.njit(inline="always", **_fast)
@@ -48,7 +53,7 @@ def _jet_mul(J, out, a, b, scale):
 
 
 @numba.njit(**_fast)
-def point_energy(y, m, psi, psi1, nA, M2, M3, ka, kb2, kb3, kt, order, J, grad, hess):
+def point_energy(y, m, psi, psi1, nA, M2, M3, ka, kb2, kb3, kt, order, J, grad, hess, lin, mip):
     """Energy density of one Gauss point in frame coordinates, with its gradient and Hessian.
 
     Parameters
@@ -60,6 +65,13 @@ def point_energy(y, m, psi, psi1, nA, M2, M3, ka, kb2, kb3, kt, order, J, grad, 
     order : 0 energy only, 1 also ``grad``, 2 also ``hess``.
     J : (12, 13) work array.  grad : (8,) and hess : (8, 8) outputs, derivatives with respect to
         (y1, y2, y3, m1, m2, m3, ψ, ψ').
+    lin : (LIN,) linearisation point of the mixed-integration-point tangent, used and updated when
+        ``mip`` and order ≥ 1: q = (y, m, ψ, ψ'), the strains e = (ε, κ2, κ3, τ) and their gradients in q,
+        and a validity flag.  With a valid point, the Hessian's geometric part uses the stresses
+        k_c (e_c + ∇e_c · (q − q_lin)) — the stresses of the strains linearised at the previous iterate
+        (Magisano, Leonetti & Garcea, CMAME 2017) — instead of k_c e_c(q): a modified tangent with the
+        same residual and the same solutions, which converges in far fewer iterations for slender beams
+        (EA/EI ≫ 1).  Then the current q, e, ∇e are stored.  ``mip`` = 0 leaves ``lin`` untouched.
 
     Returns
     -------
@@ -157,21 +169,40 @@ def point_energy(y, m, psi, psi1, nA, M2, M3, ka, kb2, kb3, kt, order, J, grad, 
         grad[i] = kb2 * k2 * dk2[i] + kb3 * k3 * dk3[i] + kt * tau * dtau[i]
     for i in range(3):
         grad[i] += ka * eps * y[i]
+    # stresses of the Hessian's geometric part: k_c e_c, or those of the mixed integration point
+    sN, s2, s3, st = ka * eps, kb2 * k2, kb3 * k3, kt * tau
+    if mip:
+        if order == 2 and lin[_LIN_OK] == 1.0:
+            ql = (y[0], y[1], y[2], m1, m2, m3, psi, psi1)
+            el = np.zeros(4)
+            for c in range(4):
+                el[c] = lin[8 + c]
+                for i in range(8):
+                    el[c] += lin[12 + 8 * c + i] * (ql[i] - lin[i])
+            sN, s2, s3, st = ka * el[0], kb2 * el[1], kb3 * el[2], kt * el[3]
+        lin[0], lin[1], lin[2], lin[3], lin[4], lin[5], lin[6], lin[7] = y[0], y[1], y[2], m1, m2, m3, psi, psi1
+        lin[8], lin[9], lin[10], lin[11] = eps, k2, k3, tau
+        for i in range(8):
+            lin[12 + i] = y[i] if i < 3 else 0.0
+            lin[20 + i] = dk2[i]
+            lin[28 + i] = dk3[i]
+            lin[36 + i] = dtau[i]
+        lin[_LIN_OK] = 1.0
     if order == 1:
         return Wm, Wb, Wt
 
-    # Hessian: Σ k f (∇f ∇fᵀ + f H_f) over f = ε, κ2, κ3, τ
+    # Hessian: Σ k f ∇f ∇fᵀ + σ_f H_f over f = ε, κ2, κ3, τ (σ_f = k f, or the mixed point's stress)
     for i in range(8):
         for j in range(8):
             hess[i, j] = kb2 * dk2[i] * dk2[j] + kb3 * dk3[i] * dk3[j] + kt * dtau[i] * dtau[j]
     for i in range(3):
         for j in range(3):
             hess[i, j] += ka * y[i] * y[j]
-        hess[i, i] += ka * eps
+        hess[i, i] += sN
     # second derivatives of g2, g3 (yy and ym blocks) weighted by the bending stresses
-    a2 = kb2 * k2 * cp - kb3 * k3 * sp
-    a3 = kb2 * k2 * sp + kb3 * k3 * cp
-    at = kt * tau
+    a2 = s2 * cp - s3 * sp
+    a3 = s2 * sp + s3 * cp
+    at = st
     for i in range(3):
         for j in range(3):
             h = 4 + 3 * i + j
@@ -190,10 +221,10 @@ def point_energy(y, m, psi, psi1, nA, M2, M3, ka, kb2, kb3, kt, order, J, grad, 
         hess[5, i] += c3
     # ψ row: d/dψ of ∇κ2 = −sin ψ ∇g2 + cos ψ ∇g3 (= ∇κ3 without its ψ part), d/dψ ∇κ3 = −∇κ2 (likewise)
     for i in range(6):
-        v = kb2 * k2 * dk3[i] - kb3 * k3 * dk2[i]
+        v = s2 * dk3[i] - s3 * dk2[i]
         hess[i, 6] += v
         hess[6, i] += v
-    hess[6, 6] += -kb2 * k2 * (k2 + M2) - kb3 * k3 * (k3 + M3)
+    hess[6, 6] += -s2 * (k2 + M2) - s3 * (k3 + M3)
     return Wm, Wb, Wt
 
 
@@ -253,7 +284,7 @@ def point_energy_planar(y, m, nA, kappa0, ka, kb, order, grad, hess):
 
 
 @numba.njit(parallel=True, **_fast)
-def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, coef, comps, order, Ke, Fe, En):
+def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, coef, comps, order, Ke, Fe, En, lin, mip):
     """Residuals, tangents and energies of all elements of one group.
 
     Parameters
@@ -269,6 +300,8 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, coef, comps, order, Ke, 
     order : 0 energies, 1 + residual Fe, 2 + tangent Ke.
     Ke : (n_el, bs·nen, bs·nen), Fe : (n_el, bs·nen), En : (n_el, 3) outputs (overwritten), nodal DOF
         ordering (node-major: node j, component c at j·bs + c).
+    lin : (n_el, ng, LIN) Gauss-point linearisations, used and updated when ``mip`` is true (spatial
+        kernel only; see :func:`point_energy`); any (1, 1, LIN) array when ``mip`` is false.
     """
     n_el, ng, _, nen = R.shape
     bs = comps.shape[0]
@@ -278,6 +311,7 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, coef, comps, order, Ke, 
         if comps[c] == 3:
             twist = True
     planar = bs == 2  # components (u_x, u_y): planar kernel in global coordinates
+    mi = 1 if mip else 0  # lin is (1, 1, LIN) without mip
     for e in numba.prange(n_el):
         J = np.empty((12, 13))
         gl = np.zeros(8)
@@ -333,7 +367,8 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, coef, comps, order, Ke, 
                         m[i] += Q[e, g, i, k] * a11[k]
                 Wm, Wb, Wt = point_energy(y, m, psi, psi1, nA[e, g], Mr[e, g, 0], Mr[e, g, 1],
                                           coef[e, 0] * inA3, coef[e, 1] * inA3, coef[e, 2] * inA3,
-                                          coef[e, 3] * inA, order, J, gl, Hl)
+                                          coef[e, 3] * inA, order, J, gl, Hl, lin[e * mi, g * mi],
+                                          mip)
             En[e, 0] += w * Wm
             En[e, 1] += w * Wb
             En[e, 2] += w * Wt

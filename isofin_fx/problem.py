@@ -10,7 +10,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from . import assembly
-from .kernels import element_kernel
+from .kernels import LIN, NO_LIN, element_kernel
 from .model import ROLES, element_groups
 from .scene import EFFECTS, infer_effects
 
@@ -55,7 +55,8 @@ class Problem:
         self._setup_constraints()
         self._buffers = [dict(Ke=np.zeros((g.cells.shape[0],) + (self.bs * g.cells.shape[1],) * 2),
                               Fe=np.zeros((g.cells.shape[0], self.bs * g.cells.shape[1])),
-                              En=np.zeros((g.cells.shape[0], 3))) for g in self.groups]
+                              En=np.zeros((g.cells.shape[0], 3)),
+                              lin=np.zeros(g.wq.shape + (LIN,))) for g in self.groups]
 
     @property
     def n_dofs(self):
@@ -98,8 +99,18 @@ class Problem:
         u[self.fixed] = lam * self.fixed_values
         return self.nodal(u, U)
 
-    def evaluate(self, U, lam, order=2):
+    def reset_linearisation(self):
+        """Forget the Gauss-point linearisations of the mixed-integration-point tangent (the next
+        ``evaluate(..., mip=True)`` of order 2 assembles the exact tangent)."""
+        for buf in self._buffers:
+            buf["lin"][..., -1] = 0.0
+
+    def evaluate(self, U, lam, order=2, mip=False):
         """Energies, residual and (order 2) tangent at state ``U`` and load factor ``lam``.
+
+        ``mip``: the tangent is the mixed-integration-point one (kernels.point_energy: geometric stiffness
+        from the stresses linearised at the state of the previous ``mip`` evaluation of order ≥ 1, which
+        becomes U); energies and residual are unchanged.  Spatial effect sets only (others ignore it).
 
         Returns a dict: ``energy`` (internal, by role and term: (len(ROLES), 3) array), ``external``
         (potential of the loads), ``f_int`` (n_dofs,), ``residual`` = f_int − f_ext(λ) + moment terms,
@@ -120,7 +131,7 @@ class Problem:
             sl = slice(lo, hi)
             Ke, Fe, En = buf["Ke"][sl], buf["Fe"][sl], buf["En"][sl]
             element_kernel(X, U, g.cells[sl], g.sign[sl], g.R[sl], g.wq[sl], g.Q[sl], g.nA[sl], g.Mr[sl],
-                           g.coef[sl], self.comps, order, Ke, Fe, En)
+                           g.coef[sl], self.comps, order, Ke, Fe, En, buf["lin"][sl] if mip else NO_LIN, mip)
             np.add.at(energy, g.role[sl], En)
             if order >= 1:
                 idx = (g.cells[sl, :, None] * self.bs + np.arange(self.bs)).reshape(hi - lo, -1)

@@ -7,7 +7,7 @@ continuation (Crisfield's cylindrical constraint) follows load-controlled scenes
 import math
 import numbers
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -52,6 +52,9 @@ class NewtonOptions:
     recomputed with the tangent's diagonal scaled by (1 + μ), μ = 1e-4, ×10 per rejection, ÷10 per
     accepted update down to 0.  Fixed points are Newton's (R = 0), only the path changes.
     ``line_search``: backtrack (halving, ≤ 6 times) while the update raises the total energy.
+    ``tangent``: ``"exact"`` (the energy's Hessian) or ``"mip"`` (mixed integration point: the geometric
+    stiffness from the stresses linearised at the previous iterate, carried over to the next step's
+    predictor; ``Problem.evaluate``), same residual and solutions, far fewer iterations for slender beams.
 
     Step control (:func:`solve`): secant predictor, halving cut-back on failure (at most ``max_cuts`` in a
     row), growth by ``growth`` after success up to the nominal increment; the run stops (ConvergenceError)
@@ -74,6 +77,7 @@ class NewtonOptions:
     divergence: float = 1e8  # residual growth over the first iteration's that counts as divergence
     line_search: bool = False
     damping: bool = False
+    tangent: str = "exact"
 
     def __post_init__(self):
         if self.criterion not in ("tight", "paper", "energy"):
@@ -88,15 +92,17 @@ class NewtonOptions:
                 raise ValueError(f"{name} must be an integer >= {0 if name == 'max_cuts' else 1}, got {v!r}")
         if not self.growth >= 1:
             raise ValueError(f"growth must be >= 1, got {self.growth}")
+        if self.tangent not in ("exact", "mip"):
+            raise ValueError(f"unknown tangent {self.tangent!r}; use 'exact' or 'mip'")
         if self.fallback is not None and not (0 < self.fallback < 1):
             raise ValueError(f"fallback must be None or lie in (0, 1), got {self.fallback}")
 
     @classmethod
     def for_networks(cls, **kw):
         """Production settings for fibre networks: energy criterion, fallback at the reference code's
-        5e-3 residual ratio, 10 cut-backs.  Verification: ``for_networks(etol=1e-14, noise_hits=2,
+        5e-3 residual ratio, 10 cut-backs, mixed-integration-point tangent.  Verification: ``for_networks(etol=1e-14, noise_hits=2,
         fallback=None)``."""
-        return cls(**{**dict(criterion="energy", fallback=5e-3, max_cuts=10), **kw})
+        return cls(**{**dict(criterion="energy", fallback=5e-3, max_cuts=10, tangent="mip"), **kw})
 
 
 @dataclass
@@ -176,8 +182,11 @@ def _update(problem, U, lam, out, opt, t, state):
         if state["mu"] > 1e6:
             raise FloatingPointError("no energy-decreasing update (damping μ > 1e6)")
         t0 = time.perf_counter()
-        problem.evaluate(U, lam, order=2)  # fresh tangent (the last solve applied the BCs to it)
+        problem.evaluate(U, lam, order=2, mip=opt.tangent == "mip")  # fresh tangent (BCs were applied)
         t["kernel_assembly"] += time.perf_counter() - t0
+
+
+_MIP_DIVERGENCE = 10.0  # residual growth that ends a mixed-integration-point attempt (solve retries exactly)
 
 
 def newton(problem, U0, lam, opt, U_prev=None):
@@ -193,6 +202,7 @@ def newton(problem, U0, lam, opt, U_prev=None):
     t = dict(kernel_assembly=0.0, solve=0.0, noise=0.0)
     du = np.zeros(problem.n_dofs)
     energy = opt.criterion == "energy"
+    mip = opt.tangent == "mip"
     e0, noise, low, last_gain = None, None, 0, 0
     best = (np.inf, None, None)
     state = dict(mu=0.0)
@@ -203,7 +213,7 @@ def newton(problem, U0, lam, opt, U_prev=None):
 
     for it in range(opt.max_iter + 1):
         t0 = time.perf_counter()
-        out = problem.evaluate(U, lam, order=2)
+        out = problem.evaluate(U, lam, order=2, mip=mip)
         t["kernel_assembly"] += time.perf_counter() - t0
         rfree = out["residual"][problem.free]
         rn = float(np.linalg.norm(rfree))
@@ -229,7 +239,7 @@ def newton(problem, U0, lam, opt, U_prev=None):
             return done(U, out, it, opt.criterion)
         if it == opt.max_iter or it - last_gain >= opt.stall:
             break
-        if it >= 2 and rn > opt.divergence * max(hist[0], 1e-300):
+        if it >= 2 and rn > (_MIP_DIVERGENCE if mip else opt.divergence) * max(hist[0], 1e-300):
             raise FloatingPointError(f"residual grew from {hist[0]:.3e} to {rn:.3e}")
         du = _update(problem, U, lam, out, opt, t, state)
         U = _line_search(problem, U, du, lam, out) if opt.line_search else problem.nodal(problem.dofs(U) + du, U)
@@ -238,7 +248,7 @@ def newton(problem, U0, lam, opt, U_prev=None):
             e0 = e if e0 is None else e0
             if e <= opt.etol * e0 and it >= 1:
                 t0 = time.perf_counter()
-                out = problem.evaluate(U, lam, order=1)
+                out = problem.evaluate(U, lam, order=1, mip=mip)
                 t["kernel_assembly"] += time.perf_counter() - t0
                 hist.append(float(np.linalg.norm(out["residual"][problem.free])))
                 return done(U, out, it + 1, "energy")
@@ -289,6 +299,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
     results = [StepResult(0, lam0, U, 0, [], out["energy"], out["external"], out["f_int"], 0.0)]
     if callback:
         callback(results[0])
+    exact = replace(opt, tangent="exact")
     span = lam_end - lam0
     dl_max = span / n_steps
     dl, lam, cuts, prev, crawling = dl_max, lam0, 0, None, 0
@@ -300,8 +311,17 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
         if opt.predictor and prev is not None:
             guess = U_start + (step / (results[-1].lam - prev.lam)) * (U_start - prev.U)
         try:
-            Un, out, its, hist, tim = newton(problem, guess, lam + step, opt, U_start)
+            try:
+                Un, out, its, hist, tim = newton(problem, guess, lam + step, opt, U_start)
+            except FloatingPointError:
+                if opt.tangent != "mip":
+                    raise
+                # the mixed-point stresses can overshoot after a large first update: retry exactly
+                problem.reset_linearisation()
+                Un, out, its, hist, tim = newton(problem, guess, lam + step, exact, U_start)
+                tim["criterion"] += " (exact retry)"
         except FloatingPointError as err:
+            problem.reset_linearisation()
             cuts += 1
             if cuts > opt.max_cuts:
                 report = dict(last_converged_lambda=lam, attempted_lambda=lam + step, error=str(err),

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from isofin_fx import benchmarks as B
-from isofin_fx.kernels import element_kernel
+from isofin_fx.kernels import NO_LIN, element_kernel
 from isofin_fx.problem import Problem
 
 
@@ -32,7 +32,7 @@ def test_kernel_throughput(benchmark, fibre_group, order):
     comps = np.arange(4)
 
     def run():
-        element_kernel(m.X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.coef, comps, order, Ke, Fe, En)
+        element_kernel(m.X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.coef, comps, order, Ke, Fe, En, NO_LIN, False)
 
     run()
     benchmark(run)
