@@ -23,6 +23,49 @@ def straight_patch(L, degree, n_elements, direction=(1.0, 0.0, 0.0)):
                          n_elements)
 
 
+def cantilever_scene(force=(0.0, 0.0, 0.0), torque=0.0, L=1.0, degree=3, n_elements=1, radius=1e-2, E=1e6,
+                     nu=0.3, direction=(1.0, 0.0, 0.0), effects=None):
+    """Straight cantilever of circular section from the origin along ``direction``, clamped there, with a dead
+    tip force (3,) and a twist torque at λ = 1.  Returns (scene, tip node)."""
+    m = Model()
+    n = m.add_patch(straight_patch(L, degree, n_elements, direction), circular_section(radius), Material(E, nu))
+    s = Scene(m, effects=effects)
+    s.clamp(0)
+    s.load(n[-1], (0, 1, 2, 3), (*force, torque))
+    return s, int(n[-1])
+
+
+def cable_net_scene(rings=4, span=1.0, sag=0.1, radius=1e-2, E=1e6, load=-1.0, effects=None):
+    """Hanging net of straight two-node bars (degree 1: no bending, twist decoupled from translations).
+
+    A hexagonal patch of a triangular lattice with ``rings`` rings of spacing span/(2·rings) lifted onto
+    z = −sag·(1 − ρ²/ρ_max²); the outer ring is pinned, the inner nodes share a dead load ``load`` along z
+    equally.  Returns (scene, apex node)."""
+    a = span / (2 * rings)
+    qr = [(q, r) for q in range(-rings, rings + 1) for r in range(-rings, rings + 1) if abs(q + r) <= rings]
+    index = {v: i for i, v in enumerate(qr)}
+    xy = np.array([[a * (q + r / 2), a * r * np.sqrt(3) / 2] for q, r in qr])
+    P = np.c_[xy, -sag * (1 - (xy**2).sum(axis=1) / (rings * a) ** 2)]
+    sec, mat = circular_section(radius), Material(E, 0.3)
+    m = Model()
+    node = np.full(len(qr), -1)
+    for i, (q, r) in enumerate(qr):
+        for dq, dr in ((1, 0), (0, 1), (-1, 1)):
+            j = index.get((q + dq, r + dr))
+            if j is None:
+                continue
+            ends = (i, j)
+            nodes = m.add_patch(curves.line(P[i], P[j]), sec, mat,
+                                shared={k: node[v] for k, v in enumerate(ends) if node[v] >= 0})
+            node[list(ends)] = nodes
+    s = Scene(m, effects=effects)
+    outer = np.array([max(abs(q), abs(r), abs(q + r)) == rings for q, r in qr])
+    s.pin(node[outer])
+    for k in node[~outer]:
+        s.load(k, (2,), load / np.count_nonzero(~outer))
+    return s, int(node[index[(0, 0)]])
+
+
 # ---------------------------------------------------------------------------------------------------------
 # mainspring (benchmarks.md §1)
 def mainspring_exact(f, L, EI, EA):

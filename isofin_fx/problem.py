@@ -12,7 +12,7 @@ from petsc4py import PETSc
 from . import assembly
 from .kernels import element_kernel
 from .model import ROLES, element_groups
-from .scene import EFFECTS, infer_effects
+from .scene import EFFECTS, infer_effects, split_effects
 
 
 class Problem:
@@ -21,7 +21,8 @@ class Problem:
     Parameters
     ----------
     scene : :class:`~isofin_fx.scene.Scene`.
-    effects : effect set name, overriding the scene's (``None``: the scene's, or inferred).
+    effects : effect set name, overriding the scene's (``None``: the scene's, or inferred); see
+        :mod:`isofin_fx.scene`.  ``dof_set`` and ``linearised`` hold its two parts.
     n_gauss : Gauss points per knot span (default p + 1).
     comm : MPI communicator.
     prefix : PETSc options prefix of the linear solver (default MUMPS LU on the BAIJ tangent; override e.g.
@@ -35,7 +36,8 @@ class Problem:
             scene.effects = effects
         self.scene = scene
         self.effects, self.reason = infer_effects(scene)
-        self.comps = np.array(EFFECTS[self.effects], dtype=np.int64)
+        self.dof_set, self.linearised = split_effects(self.effects)
+        self.comps = np.array(EFFECTS[self.dof_set], dtype=np.int64)
         self.bs = len(self.comps)
         self.comm = comm
         model = scene.model
@@ -43,9 +45,9 @@ class Problem:
         self.length_scale = float(max(np.ptp(model.X, axis=0).max(), np.finfo(float).tiny))
         self.groups = element_groups(model, n_gauss)
         for g in self.groups:
-            if self.effects in ("planar", "torsion-free"):
+            if self.dof_set in ("planar", "torsion-free"):
                 g.coef[:, 3] = 0.0
-            if self.effects == "cable":
+            if self.dof_set == "cable":
                 g.coef[:, 1:] = 0.0
         self.layout = assembly.create_layout(comm, self.n_nodes, self.bs, [g.cells for g in self.groups])
         self.A = assembly.create_matrix(self.layout)
@@ -161,6 +163,40 @@ class Problem:
             self._bc_applied = False
         return out
 
+    def linear_forces(self, u):
+        """Internal forces K₀ u (n_dofs,) and energies of the linear model about the reference state.
+
+        K₀ is the tangent at U = 0 (no load stiffness).  It is linear in the section stiffnesses, so the
+        part of one energy term is the element tangent with only that term's coefficients (membrane EA;
+        bending E I3, E I2; torsion G Ip): the energies ½ d_eᵀ K₀,e d_e come by role and term as a
+        (len(ROLES), 3) array.  ``u`` : (n_dofs,) DOF vector.  Overwrites the element buffers (one kernel
+        pass per present term), not the assembled tangent.  Returns (f_int, energy).
+        """
+        X = self.scene.model.X
+        U0 = np.zeros((self.n_nodes, 4))
+        f_int = np.zeros(self.n_dofs)
+        energy = np.zeros((len(ROLES), 3))
+        for k, (g, buf) in enumerate(zip(self.groups, self._buffers)):
+            lo, hi = self.layout.element_ranges[k]
+            sl = slice(lo, hi)
+            Ke, Fe, En = buf["Ke"][sl], buf["Fe"][sl], buf["En"][sl]
+            idx = (g.cells[sl, :, None] * self.bs + np.arange(self.bs)).reshape(hi - lo, -1)
+            de = u[idx]
+            for term, cols in enumerate(((0,), (1, 2), (3,))):
+                coef = np.zeros_like(g.coef[sl])
+                coef[:, cols] = g.coef[sl][:, cols]
+                if not coef.any():
+                    continue
+                element_kernel(X, U0, g.cells[sl], g.sign[sl], g.R[sl], g.wq[sl], g.Q[sl], g.nA[sl], g.Mr[sl],
+                               coef, self.comps, 2, Ke, Fe, En)
+                fe = np.einsum("eij,ej->ei", Ke, de)
+                f_int += np.bincount(idx.ravel(), fe.ravel(), self.n_dofs)
+                np.add.at(energy[:, term], g.role[sl], 0.5 * np.einsum("ei,ei->e", de, fe))
+        if self.comm.size > 1:
+            f_int = self.comm.allreduce(f_int)
+            energy = self.comm.allreduce(energy)
+        return f_int, energy
+
     def _add_moment_tangent(self, mo, H):
         """Add H (3×3, w.r.t. the chord) for the node pair (prev, end): [[H, −H], [−H, H]] on translations."""
         if self.comm.rank != 0:
@@ -227,7 +263,7 @@ class Problem:
         X, D = self.scene.model.X, self.scene.model.directions
         fixed = np.zeros(self.n_dofs, bool)
         fixed[self.fixed] = True
-        planar = self.effects == "planar"
+        planar = self.dof_set == "planar"
         names = ["translation along x", "translation along y"] + ([] if planar else ["translation along z"])
         axes = [np.array([0.0, 0, 1])] if planar else list(np.eye(3))
         names += [f"rotation about {'xyz'[np.argmax(a)]}" for a in axes]

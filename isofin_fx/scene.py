@@ -13,7 +13,11 @@ name               DOFs / node   energy terms                 exact when
                                                               applied twist (else only when asked for)
 ``spatial``        4             membrane + bending + torsion always
 ``cable``          3 (2 planar)  membrane                     only when asked for
+``linearised``     4             quadratic part of the above  small displacements; only when asked for
 =================  ============  ===========================  ==========================================
+
+``linearised`` is one linear solve about the reference state (:func:`isofin_fx.solvers.linear_solve`) on
+the spatial DOFs; ``"<set>+linearised"`` (e.g. ``"planar+linearised"``) linearises a reduced set.
 """
 from dataclasses import dataclass, field
 
@@ -110,12 +114,25 @@ class Scene:
         self.moments.append(EndMoment(int(e), int(prev), axis / np.linalg.norm(axis), float(M)))
 
 
+def split_effects(name):
+    """(DOF set, linearised) of an effect-set name: a key of ``EFFECTS``, ``"linearised"`` (spatial DOFs) or
+    ``"<key>+linearised"``."""
+    base, plus, mod = str(name).partition("+")
+    if base == "linearised" and not plus:
+        return "spatial", True
+    if base not in EFFECTS or (plus and mod != "linearised"):
+        raise ValueError(f"unknown effect set {name!r}; expected one of {list(EFFECTS) + ['linearised']}, "
+                         "optionally as '<set>+linearised'")
+    return base, bool(plus)
+
+
 def infer_effects(scene):
-    """The cheapest effect set that is exact for the scene, and the reason, as (name, reason)."""
+    """The cheapest effect set that is exact for the scene, and the reason, as (name, reason).
+
+    Inference picks a nonlinear set; ``linearised`` sets are used only when requested by name."""
     m = scene.model
     if scene.effects is not None:
-        if scene.effects not in EFFECTS:
-            raise ValueError(f"unknown effect set {scene.effects!r}; expected one of {list(EFFECTS)}")
+        split_effects(scene.effects)
         return scene.effects, "requested"
     scale = max(1.0, np.abs(m.X).max())
     flat = np.abs(m.X[:, 2]).max() <= 1e-12 * scale

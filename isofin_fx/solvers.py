@@ -144,6 +144,10 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
 
     Returns the list of StepResults (including the initial state as step 0).
     """
+    if problem.linearised:
+        if U0 is not None or lam0 != 0:
+            raise ValueError("a linearised run starts from the reference state (U0 = None, lam0 = 0)")
+        return linear_solve(problem, lam_end, callback)
     opt = options or NewtonOptions()
     if n_steps < 1:
         raise ValueError(f"n_steps must be >= 1, got {n_steps}")
@@ -196,6 +200,8 @@ def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf
     ``stop(result)`` returning True ends the trace early.  Returns the list of StepResults.
     """
     opt = options or NewtonOptions()
+    if problem.linearised:
+        raise ValueError(f"arc-length continuation needs a nonlinear effect set, not {problem.effects!r}")
     if np.any(problem.fixed_values != 0):
         raise ValueError("arc-length control needs a load-controlled scene (all prescribed values zero)")
     if not np.any(problem.f_ext) and not problem.scene.moments:
@@ -267,3 +273,39 @@ def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf
             break
         dsk = min(dsk * opt.growth, ds)
     return results
+
+
+def linear_solve(problem, lam=1.0, callback=None):
+    """One linear solve about the reference state: the ``linearised`` effect sets (:func:`solve` calls it).
+
+    Solves K₀ u = f with K₀ the tangent at U = 0 without load stiffness and f the loads at ``lam`` (nodal
+    loads, end moments as their forces on the reference chord); prescribed values at ``lam`` enter by lifting,
+    f − K₀ u_p, and the constrained solve of :meth:`Problem.solve_linear`.  The solved StepResult holds the
+    linear model's quantities: energies ½ d_eᵀ K₀,e d_e by role and term (:meth:`Problem.linear_forces`),
+    external potential −f·u, ``f_int`` = K₀ u (so reactions read as in nonlinear runs), residual norms before
+    and after the solve, and timings.  ``callback(result)`` is called with each StepResult.
+
+    Returns [reference state, solved state] as StepResults (steps 0 and 1).
+    """
+    problem.check_supported()
+    t0 = time.perf_counter()
+    U = np.zeros((problem.n_nodes, 4))
+    out = problem.evaluate(U, lam, order=1)
+    f = out["f_int"] - out["residual"]  # the loads at λ (f_int vanishes at the stress-free reference)
+    ref = StepResult(0, 0.0, U, 0, [], out["energy"], 0.0, out["f_int"], 0.0)
+    if callback:
+        callback(ref)
+    problem.evaluate(U, 0.0, order=2)  # K₀ into problem.A
+    u_p = problem.dofs(problem.impose(U, lam))
+    rhs = f - problem.linear_forces(u_p)[0] if np.any(u_p) else f
+    t1 = time.perf_counter()
+    u = u_p + problem.solve_linear(rhs)
+    t2 = time.perf_counter()
+    f_int, energy = problem.linear_forces(u)
+    hist = [np.linalg.norm(rhs[problem.free]), np.linalg.norm((f_int - f)[problem.free])]
+    t3 = time.perf_counter()
+    res = StepResult(1, lam, problem.nodal(u), 1, hist, energy, -f @ u, f_int, t3 - t0,
+                     dict(kernel_assembly=t1 - t0 + t3 - t2, solve=t2 - t1))
+    if callback:
+        callback(res)
+    return [ref, res]
