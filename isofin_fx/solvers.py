@@ -142,7 +142,8 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
     the nominal one; the last step lands exactly on ``lam_end``.  ``callback(result)`` is called with each
     converged :class:`StepResult` before the next step starts (write results there).
 
-    Returns the list of StepResults (including the initial state as step 0).
+    Returns the list of StepResults (including the initial state as step 0).  A linearised problem runs
+    :func:`linear_solve` instead (``n_steps`` and ``options`` unused).
     """
     if problem.linearised:
         if U0 is not None or lam0 != 0:
