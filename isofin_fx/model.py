@@ -81,6 +81,7 @@ class Patch:
     terms: tuple = (True, True, True)  # membrane, bending, torsion
     factor: float = 1.0  # stiffness multiplier (100 for arcs and strips)
     fibre: int = -1  # id of the network fibre a patch belongs to (-1: none)
+    tangents: np.ndarray = None  # (n_cp, 3) unit tangents at the Greville abscissae (set by add_patch)
 
 
 @dataclass
@@ -127,7 +128,7 @@ class Model:
             nodes[i] = node
         free = np.flatnonzero(nodes < 0)
         nodes[free] = self._new_nodes(curve.points[free], dirs[free])
-        self.patches.append(Patch(curve, nodes, section, material, role, tuple(terms), factor, fibre))
+        self.patches.append(Patch(curve, nodes, section, material, role, tuple(terms), factor, fibre, dirs))
         return nodes
 
     def add_strip(self, nodes3, section, material, factor=100.0):
@@ -137,7 +138,11 @@ class Model:
             raise ValueError(f"a strip needs 3 existing node ids, got {nodes3.tolist()}")
         P = self.X[nodes3]
         curve = Curve(2, np.array([0.0, 0, 0, 1, 1, 1]), P, np.ones(3))
-        self.patches.append(Patch(curve, nodes3, section, material, "strip", (False, True, False), factor))
+        # tangents at the Greville abscissae 0, ½, 1 of a quadratic Bézier: P1 − P0, P2 − P0, P2 − P1
+        d = np.array([P[1] - P[0], P[2] - P[0], P[2] - P[1]])
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        self.patches.append(Patch(curve, nodes3, section, material, "strip", (False, True, False), factor,
+                                  tangents=d))
         return len(self.patches) - 1
 
     def join(self, first, second, factor=100.0):
@@ -159,11 +164,13 @@ def _control_point_tangents(curve):
 
 
 def patch_triad(T0):
-    """Patch triad D = (T0, D2, D3) as rows; D2 is seeded with the coordinate axis least aligned with T0."""
-    seed = np.eye(3)[np.argmin(np.abs(T0))]
+    """Patch triad D = (T0, D2, D3) as rows, (..., 3, 3) for unit T0 (..., 3); D2 is seeded with the
+    coordinate axis least aligned with T0."""
+    T0 = np.asarray(T0, dtype=float)
+    seed = np.eye(3)[np.argmin(np.abs(T0), axis=-1)]
     D2 = np.cross(T0, seed)
-    D2 /= np.linalg.norm(D2)
-    return np.array([T0, D2, np.cross(T0, D2)])
+    D2 /= np.linalg.norm(D2, axis=-1, keepdims=True)
+    return np.stack([T0, D2, np.cross(T0, D2)], axis=-2)
 
 
 def smallest_rotation(u, v):
@@ -195,58 +202,67 @@ class ElementGroup:
     role: np.ndarray  # (n_el,) role index into ROLES
 
 
-def patch_elements(model, index, n_gauss=None):
-    """Gauss-point data of one patch (a dict of the ElementGroup arrays)."""
+def _patch_topology(model, index, cache):
+    """Per-patch part of the element data: extraction operators, element intervals, active control
+    points, and the per-element constants (a dict of arrays with one row per element).  ``cache`` maps
+    (degree, knot vector) to its elements and extraction operators (patches of a network share a few)."""
     pt = model.patches[index]
     c = pt.curve
     p = c.degree
-    intervals, first = nurbs.elements(c.knots, p)
-    C = nurbs.bezier_extraction(c.knots, p)
+    key = (p, c.knots.tobytes())
+    if key not in cache:
+        cache[key] = nurbs.elements(c.knots, p) + (nurbs.bezier_extraction(c.knots, p),)
+    intervals, first, C = cache[key]
     local = first[:, None] + np.arange(p + 1)
-    ng = p + 1 if n_gauss is None else int(n_gauss)
-    if ng < 1:
-        raise ValueError(f"n_gauss must be >= 1, got {ng}")
-    xg, wg = nurbs.gauss_legendre(ng)
-    R = nurbs.element_basis(C, c.weights[local], intervals, xg, nder=2)  # (n_el, ng, 3, p+1)
-    Xe = c.points[local]  # (n_el, p+1, 3)
-    A1 = np.einsum("egj,ejk->egk", R[:, :, 1], Xe)
-    A11 = np.einsum("egj,ejk->egk", R[:, :, 2], Xe)
-    nA = np.linalg.norm(A1, axis=-1)
-    if np.any(nA <= 1e-14 * max(1.0, np.abs(c.points).max())):
-        raise ValueError(f"patch {index} has a degenerate parametrisation (|X'| = 0 at a Gauss point)")
-    T = A1 / nA[..., None]
-    d0 = evaluate(c, np.array([c.knots[0]]), nder=1)[0, 1]
-    D = patch_triad(d0 / np.linalg.norm(d0))
-    L = smallest_rotation(np.broadcast_to(D[0], T.shape), T)
-    A2 = L @ D[1]
-    A3 = L @ D[2]
-    Q = np.stack([T, A2, A3], axis=-2)
-    Mr = np.stack([np.einsum("egk,egk->eg", A2, A11), np.einsum("egk,egk->eg", A3, A11)], axis=-1)
-    wq = wg[None, :] * (intervals[:, 1] - intervals[:, 0])[:, None]
+    n_el = len(intervals)
     E, G = pt.material.E * pt.factor, pt.material.G * pt.factor
     s = pt.section
     mem, ben, tor = pt.terms
     coef = np.array([E * s.A * mem, E * s.I3 * ben, E * s.I2 * ben, G * s.J * tor])
     # twist sign of each incidence: tangent of this patch at the control point vs the node's direction
-    tang = _control_point_tangents(c)
+    tang = pt.tangents if pt.tangents is not None else _control_point_tangents(c)
     sg = np.where(np.einsum("ik,ik->i", tang, model.directions[pt.nodes]) >= 0.0, 1.0, -1.0)
-    n_el = len(intervals)
-    return dict(cells=pt.nodes[local], sign=sg[local], R=R,
-                wq=wq, Q=Q, nA=nA, Mr=Mr, coef=np.tile(coef, (n_el, 1)),
+    return dict(C=C, intervals=intervals, w=c.weights[local],
+                Xe=c.points[local], D0=np.broadcast_to(tang[0], (n_el, 3)),  # start tangent (Greville 0)
+                cells=pt.nodes[local], sign=sg[local], coef=np.tile(coef, (n_el, 1)),
                 patch=np.full(n_el, index), role=np.full(n_el, ROLES.index(pt.role)))
 
 
 def element_groups(model, n_gauss=None):
-    """All patches' element data, concatenated into groups of equal (nodes per element, Gauss points)."""
+    """All patches' element data, concatenated into groups of equal (nodes per element, Gauss points).
+
+    The per-patch work is topological (extraction operators, intervals); bases, frames and curvatures are
+    computed for a whole group at once.  Frames: the patch triad of the start tangent (:func:`patch_triad`)
+    rotated to each Gauss point's tangent by the smallest rotation."""
     if not model.patches:
         raise ValueError("the model has no patches")
-    parts = {}
-    for i in range(len(model.patches)):
-        d = patch_elements(model, i, n_gauss)
-        parts.setdefault(d["R"].shape[1:], []).append(d)
+    if n_gauss is not None and int(n_gauss) < 1:
+        raise ValueError(f"n_gauss must be >= 1, got {n_gauss}")
+    parts, cache = {}, {}
+    for i, pt in enumerate(model.patches):
+        ng = pt.curve.degree + 1 if n_gauss is None else int(n_gauss)
+        parts.setdefault((pt.curve.degree + 1, ng), []).append(_patch_topology(model, i, cache))
     groups = []
-    for key in sorted(parts, key=lambda k: (k[2], k[0])):
-        ds = parts[key]
-        groups.append(ElementGroup(**{k: np.ascontiguousarray(np.concatenate([d[k] for d in ds]))
-                                      for k in ds[0]}))
+    for (p1, ng) in sorted(parts, key=lambda k: (k[0], k[1])):
+        d = {k: np.concatenate([t[k] for t in parts[(p1, ng)]]) for k in parts[(p1, ng)][0]}
+        xg, wg = nurbs.gauss_legendre(ng)
+        R = nurbs.element_basis(d["C"], d["w"], d["intervals"], xg, nder=2)  # (n_el, ng, 3, p+1)
+        A1 = np.einsum("egj,ejk->egk", R[:, :, 1], d["Xe"])
+        A11 = np.einsum("egj,ejk->egk", R[:, :, 2], d["Xe"])
+        nA = np.linalg.norm(A1, axis=-1)
+        bad = np.flatnonzero((nA <= 1e-14 * np.maximum(1.0, np.abs(d["Xe"]).max(axis=(1, 2)))[:, None]).any(axis=1))
+        if bad.size:
+            raise ValueError(f"patch {d['patch'][bad[0]]} has a degenerate parametrisation (|X'| = 0 at a "
+                             "Gauss point)")
+        T = A1 / nA[..., None]
+        D = patch_triad(d["D0"])  # (n_el, 3, 3)
+        L = smallest_rotation(np.broadcast_to(D[:, None, 0], T.shape), T)
+        A2 = np.einsum("egij,ej->egi", L, D[:, 1])
+        A3 = np.einsum("egij,ej->egi", L, D[:, 2])
+        Q = np.stack([T, A2, A3], axis=-2)
+        Mr = np.stack([np.einsum("egk,egk->eg", A2, A11), np.einsum("egk,egk->eg", A3, A11)], axis=-1)
+        wq = wg[None, :] * (d["intervals"][:, 1] - d["intervals"][:, 0])[:, None]
+        groups.append(ElementGroup(**{k: np.ascontiguousarray(v) for k, v in dict(
+            cells=d["cells"], sign=d["sign"], R=R, wq=wq, Q=Q, nA=nA, Mr=Mr, coef=d["coef"], patch=d["patch"],
+            role=d["role"]).items()}))
     return groups

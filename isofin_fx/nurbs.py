@@ -13,6 +13,8 @@ Conventions
 
 from math import comb
 
+import functools
+
 import numpy as np
 
 __all__ = [
@@ -419,9 +421,18 @@ def element_basis(C, weights, intervals, xhat, nder=2):
 
 
 def gauss_legendre(n):
-    """Gauss–Legendre rule with ``n`` points on ``[0, 1]``: points (n,), weights (n,) summing to 1.
+    """Gauss–Legendre rule with ``n`` points on ``[0, 1]``: points (n,), weights (n,) summing to 1
+    (read-only arrays, cached per n).
 
     Exact for polynomials of degree ``<= 2 n - 1``.
     """
-    x, w = np.polynomial.legendre.leggauss(_check_int(n, "number of Gauss points", 1))
-    return 0.5 * (x + 1.0), 0.5 * w
+    return _gauss_legendre(_check_int(n, "number of Gauss points", 1))
+
+
+@functools.lru_cache(maxsize=None)
+def _gauss_legendre(n):
+    x, w = np.polynomial.legendre.leggauss(n)
+    x, w = 0.5 * (x + 1.0), 0.5 * w
+    x.flags.writeable = False
+    w.flags.writeable = False
+    return x, w
