@@ -62,8 +62,8 @@ from pathlib import Path
 
 import numpy as np
 
-from isofin_fx.boxload import Sampler, run_box_test
-from isofin_fx.io import write_json
+from isofin_fx.boxload import run_box_test
+from isofin_fx.io import Sampler, write_json
 from isofin_fx.junctions import Undulation, build_model
 from isofin_fx.network import load, load_mat, radius_from_volume_fraction
 from isofin_fx.plot import plot_curves, render_fibres

@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import math
 import numbers
-import os
 import resource
 import sys
 import time
@@ -51,8 +50,7 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
-from . import nurbs
-from .curves import evaluate
+from .io import Sampler, StepTable, XDMFSeries, write_json
 from .junctions import NetworkModel
 from .kernels import NO_LIN, element_kernel
 from .model import ROLES
@@ -62,7 +60,7 @@ from .scene import Scene
 from .solvers import ConvergenceError, NewtonOptions, solve
 
 __all__ = ["FACES", "MODES", "GRIPS", "BoxLoad", "BoxRun", "face_nodes", "box_scene", "run_box_test", "unsupported_fibres",
-           "patch_forces", "patch_energies", "bridging_fibres", "Sampler", "transition_strain"]
+           "patch_forces", "bridging_fibres", "transition_strain"]
 
 FACES = ("x0", "x1", "y0", "y1", "z0", "z1")
 _FACE_AXIS = {f: (i // 2, i % 2) for i, f in enumerate(FACES)}
@@ -359,19 +357,6 @@ def patch_forces(problem, U, patches):
     return full
 
 
-def patch_energies(problem, U):
-    """Energies by element: list per problem group of (n_el, 3) (membrane, bending, torsion) at U."""
-    X = problem.scene.model.X
-    U = np.ascontiguousarray(U, dtype=float)
-    out = []
-    for g in problem.groups:
-        En = np.zeros((len(g.cells), 3))
-        element_kernel(X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.coef, problem.comps, 0,
-                       np.zeros((1, 1, 1)), np.zeros((1, 1)), En, NO_LIN, False)
-        out.append(En)
-    return out
-
-
 # ------------------------------------------------------------------------------------------------------------
 # step results
 # ------------------------------------------------------------------------------------------------------------
@@ -444,7 +429,7 @@ def _fractions_without_bridges(bl, problem, res, ef):
     e = ef.copy()
     patches = {int(bl.nm.fibre_patch[i]) for b in bl.bridges for i in b["fibres"]}
     if patches:
-        for g, En in zip(problem.groups, patch_energies(problem, res.U)):
+        for g, En in zip(problem.groups, problem.element_energies(res.U)):
             sel = np.isin(g.patch, list(patches))
             e = e - En[sel].sum(axis=0)
     tot = e.sum()
@@ -488,80 +473,6 @@ def transition_strain(strain, frac_membrane, level=0.5):
 # ------------------------------------------------------------------------------------------------------------
 # sampled polyline of the model (XDMF, pictures)
 # ------------------------------------------------------------------------------------------------------------
-
-class Sampler:
-    """Every patch of ``roles`` (default all but the strips, which lie on fibre and arc control legs and
-    carry no geometry of their own) sampled at ``per_element`` segments per knot span into one polyline.
-
-    points (n, 3) reference positions; segments (m, 2); S (n, n_nodes) sparse: sampled value = S @ nodal
-    translation; St: the same with the patch's twist signs (twist ψ = St @ θ); cell data role, fibre, patch,
-    element (row of the element in its problem group, for energy densities) per segment.
-    """
-
-    def __init__(self, model, per_element=8, roles=("beam", "fibre", "arc")):
-        rows, cols, vals, tvals = [], [], [], []
-        segs, role, fibre, patch, elem = [], [], [], [], []
-        n = 0
-        self._elem_keys = []
-        for pid, pt in enumerate(model.patches):
-            if pt.role not in roles:
-                continue
-            c = pt.curve
-            p = c.degree
-            spans, first = nurbs.elements(c.knots, p)
-            t = np.linspace(0.0, 1.0, per_element + 1)
-            u = (spans[:, :1] + (spans[:, 1:] - spans[:, :1]) * t).ravel()
-            u = np.concatenate([u[:1], u.reshape(len(spans), -1)[:, 1:].ravel()])
-            span, R = nurbs.nurbs_basis(c.knots, p, c.weights, u, 0)
-            local = span[:, None] - p + np.arange(p + 1)
-            g = nurbs.greville(c.knots, p)
-            d = evaluate(c, g, nder=1)[:, 1]
-            sgn = np.where(np.einsum("ik,ik->i", d, model.directions[pt.nodes]) >= 0.0, 1.0, -1.0)
-            k = len(u)
-            rows.append(np.repeat(np.arange(n, n + k), p + 1))
-            cols.append(pt.nodes[local].ravel())
-            vals.append(R[:, 0].ravel())
-            tvals.append((R[:, 0] * sgn[local]).ravel())
-            ne = len(spans)
-            s = np.arange(n, n + k - 1)
-            segs.append(np.stack([s, s + 1], axis=1))
-            role.append(np.full(k - 1, ROLES.index(pt.role)))
-            fibre.append(np.full(k - 1, pt.fibre))
-            patch.append(np.full(k - 1, pid))
-            elem.append(np.repeat(np.arange(ne), per_element))
-            n += k
-        shape = (n, model.n_nodes)
-        r, cidx = np.concatenate(rows), np.concatenate(cols)
-        self.S = sp.csr_matrix((np.concatenate(vals), (r, cidx)), shape=shape)
-        self.St = sp.csr_matrix((np.concatenate(tvals), (r, cidx)), shape=shape)
-        self.points = self.S @ model.X
-        self.segments = np.concatenate(segs).astype(np.int64)
-        self.role = np.concatenate(role).astype(float)
-        self.fibre = np.concatenate(fibre).astype(float)
-        self.patch = np.concatenate(patch)
-        self.element = np.concatenate(elem)
-
-    def displacement(self, U):
-        return self.S @ np.asarray(U)[:, :3]
-
-    def twist(self, U):
-        return self.St @ np.asarray(U)[:, 3]
-
-    def energy_density(self, problem, U):
-        """(m, 3) energy per reference length (membrane, bending, torsion) of the element of each segment."""
-        if getattr(self, "_bound", None) is not problem:
-            patch = np.concatenate([g.patch for g in problem.groups])
-            order = np.argsort(patch, kind="stable")  # elements of a patch are contiguous, in span order
-            local = np.empty(len(patch), dtype=np.int64)
-            first = np.searchsorted(patch[order], patch[order])
-            local[order] = np.arange(len(patch)) - first
-            lookup = {(int(p), int(l)): k for k, (p, l) in enumerate(zip(patch, local))}
-            self._seg_elem = np.array([lookup[(int(p), int(e))] for p, e in zip(self.patch, self.element)])
-            self._length = np.concatenate([(g.wq * g.nA).sum(axis=1) for g in problem.groups])
-            self._bound = problem
-        En = np.concatenate(patch_energies(problem, U))
-        return (En / self._length[:, None])[self._seg_elem]
-
 
 # ------------------------------------------------------------------------------------------------------------
 # driver
@@ -620,7 +531,6 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
     rows = []
     table = series = sampler = None
     if out_dir is not None:
-        from .io import StepTable, XDMFSeries
         out_dir = Path(out_dir)
         table = StepTable(out_dir / f"{name}.csv", cols)
         if xdmf:
@@ -686,7 +596,6 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
     summary["xdmf_steps"] = written["n"]
     summary["xdmf_error"] = written["failed"]
     if out_dir is not None:
-        from .io import write_json
         write_json(Path(out_dir) / f"{name}_summary.json", summary)
     return BoxRun(rows, cols, summary, bl, problem, kept, error)
 

@@ -1,4 +1,5 @@
-"""Output: XDMF time series of sampled curves (dolfinx), CSV step tables, JSON summaries.
+"""Output: sampling of patches (:class:`Sampler`), XDMF time series of sampled curves (dolfinx), CSV step
+tables, JSON summaries.
 
 XDMF layout: one linear interval mesh in 3D (the sampled polyline), then per ``write`` call one time step of
 every field: point fields as P1 functions (scalars, or 3-component vectors), cell fields as DG0 functions.
@@ -15,9 +16,11 @@ import os
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse as sp
 from mpi4py import MPI
 
-from . import _dolfinx
+from . import _dolfinx, nurbs
+from .model import ROLES
 
 
 def _ensure_parent(path) -> Path:
@@ -247,36 +250,73 @@ def write_json(path, data) -> None:
         raise OSError(f"cannot write {str(path)!r}: {err}") from err
 
 
-def sample_model(model, n_per_element=8):
-    """Sample every patch of a model into a polyline for output (strips are left out).
+class Sampler:
+    """Every patch of ``roles`` (default all but the strips, which lie on fibre and arc control legs and
+    carry no geometry of their own) sampled at ``per_element`` segments per knot span into one polyline.
 
-    Returns (points (n, 3) reference positions, segments (m, 2), basis (n, n_nodes) sparse CSR matrix that maps
-    nodal values to the sampled points, cell_patch (m,) patch index of each segment).  A nodal field F
-    (n_nodes, k) is sampled as ``basis @ F``: e.g. the displacement ``basis @ U[:, :3]``.
+    points (n, 3) reference positions; segments (m, 2); S (n, n_nodes) sparse: sampled value = S @ nodal
+    translation; St: the same with the patch's twist signs (twist ψ = St @ θ); cell data role, fibre, patch,
+    element (row of the element in its problem group, for energy densities) per segment.
     """
-    from scipy.sparse import csr_matrix
 
-    from . import nurbs
+    def __init__(self, model, per_element=8, roles=("beam", "fibre", "arc")):
+        rows, cols, vals, tvals = [], [], [], []
+        segs, role, fibre, patch, elem = [], [], [], [], []
+        n = 0
+        self._elem_keys = []
+        for pid, pt in enumerate(model.patches):
+            if pt.role not in roles:
+                continue
+            c = pt.curve
+            p = c.degree
+            spans, first = nurbs.elements(c.knots, p)
+            t = np.linspace(0.0, 1.0, per_element + 1)
+            u = (spans[:, :1] + (spans[:, 1:] - spans[:, :1]) * t).ravel()
+            u = np.concatenate([u[:1], u.reshape(len(spans), -1)[:, 1:].ravel()])
+            span, R = nurbs.nurbs_basis(c.knots, p, c.weights, u, 0)
+            local = span[:, None] - p + np.arange(p + 1)
+            sgn = np.where(np.einsum("ik,ik->i", pt.tangents, model.directions[pt.nodes]) >= 0.0, 1.0, -1.0)
+            k = len(u)
+            rows.append(np.repeat(np.arange(n, n + k), p + 1))
+            cols.append(pt.nodes[local].ravel())
+            vals.append(R[:, 0].ravel())
+            tvals.append((R[:, 0] * sgn[local]).ravel())
+            ne = len(spans)
+            s = np.arange(n, n + k - 1)
+            segs.append(np.stack([s, s + 1], axis=1))
+            role.append(np.full(k - 1, ROLES.index(pt.role)))
+            fibre.append(np.full(k - 1, pt.fibre))
+            patch.append(np.full(k - 1, pid))
+            elem.append(np.repeat(np.arange(ne), per_element))
+            n += k
+        shape = (n, model.n_nodes)
+        r, cidx = np.concatenate(rows), np.concatenate(cols)
+        self.S = sp.csr_matrix((np.concatenate(vals), (r, cidx)), shape=shape)
+        self.St = sp.csr_matrix((np.concatenate(tvals), (r, cidx)), shape=shape)
+        self.points = self.S @ model.X
+        self.segments = np.concatenate(segs).astype(np.int64)
+        self.role = np.concatenate(role).astype(float)
+        self.fibre = np.concatenate(fibre).astype(float)
+        self.patch = np.concatenate(patch)
+        self.element = np.concatenate(elem)
 
-    pts, segs, rows, cols, vals, cell_patch = [], [], [], [], [], []
-    n0 = 0
-    for k, pt in enumerate(model.patches):
-        if pt.role == "strip":
-            continue
-        c = pt.curve
-        intervals, _ = nurbs.elements(c.knots, c.degree)
-        u = np.unique(np.concatenate([np.linspace(a, b, n_per_element + 1) for a, b in intervals]))
-        span, R = nurbs.nurbs_basis(c.knots, c.degree, c.weights, u, 0)
-        idx = span[:, None] - c.degree + np.arange(c.degree + 1)
-        rows.append(np.repeat(np.arange(len(u)) + n0, c.degree + 1))
-        cols.append(pt.nodes[idx].ravel())
-        vals.append(R[:, 0].ravel())
-        pts.append(R[:, 0, :, None].transpose(0, 2, 1) @ c.points[idx])
-        segs.append(np.c_[np.arange(len(u) - 1), np.arange(1, len(u))] + n0)
-        cell_patch.append(np.full(len(u) - 1, k))
-        n0 += len(u)
-    if not pts:
-        raise ValueError("the model has no patches to sample")
-    basis = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                       shape=(n0, model.n_nodes))
-    return (np.concatenate(pts)[:, 0], np.concatenate(segs), basis, np.concatenate(cell_patch))
+    def displacement(self, U):
+        return self.S @ np.asarray(U)[:, :3]
+
+    def twist(self, U):
+        return self.St @ np.asarray(U)[:, 3]
+
+    def energy_density(self, problem, U):
+        """(m, 3) energy per reference length (membrane, bending, torsion) of the element of each segment."""
+        if getattr(self, "_bound", None) is not problem:
+            patch = np.concatenate([g.patch for g in problem.groups])
+            order = np.argsort(patch, kind="stable")  # elements of a patch are contiguous, in span order
+            local = np.empty(len(patch), dtype=np.int64)
+            first = np.searchsorted(patch[order], patch[order])
+            local[order] = np.arange(len(patch)) - first
+            lookup = {(int(p), int(l)): k for k, (p, l) in enumerate(zip(patch, local))}
+            self._seg_elem = np.array([lookup[(int(p), int(e))] for p, e in zip(self.patch, self.element)])
+            self._length = np.concatenate([(g.wq * g.nA).sum(axis=1) for g in problem.groups])
+            self._bound = problem
+        En = np.concatenate(problem.element_energies(U))
+        return (En / self._length[:, None])[self._seg_elem]

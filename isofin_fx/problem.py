@@ -325,6 +325,19 @@ class Problem:
         F[self.comps] = f_int.reshape(self.n_nodes, self.bs)[np.asarray(nodes, dtype=np.int64)].sum(axis=0)
         return F
 
+    def element_energies(self, U):
+        """Energies of every element at state U: list per group (``self.groups``) of (n_el, 3) arrays
+        (membrane, bending, torsion), in the group's element order."""
+        X = self.scene.model.X
+        U = np.ascontiguousarray(U, dtype=float)
+        out = []
+        for g in self.groups:
+            En = np.zeros((len(g.cells), 3))
+            element_kernel(X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.coef, self.comps, 0,
+                           np.zeros((1, 1, 1)), np.zeros((1, 1)), En, NO_LIN, False)
+            out.append(En)
+        return out
+
     def energy_by_role(self, energy):
         """{role: {"membrane", "bending", "torsion"}} from the (len(ROLES), 3) array of :meth:`evaluate`."""
         return {r: dict(zip(("membrane", "bending", "torsion"), energy[i].tolist())) for i, r in enumerate(ROLES)}

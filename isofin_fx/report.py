@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import StepTable, XDMFSeries, sample_model
+from .io import Sampler, StepTable, XDMFSeries
 from .plot import render_fibres
 
 
@@ -18,11 +18,11 @@ def write_series(path, model, results, n_per_element=8):
     """XDMF time series of the deformed beam: one time step per result (t = load factor λ) with the point
     fields ``displacement`` (n, 3) and ``twist`` (n,) at the sampled centreline and the cell field ``patch``.
     Returns the path."""
-    points, segments, basis, cell_patch = sample_model(model, n_per_element)
-    with XDMFSeries(Path(path), points, segments) as xdmf:
+    smp = Sampler(model, n_per_element)
+    with XDMFSeries(Path(path), smp.points, smp.segments) as xdmf:
         for r in results:
-            xdmf.write(float(r.lam), point_fields={"displacement": basis @ r.U[:, :3], "twist": basis @ r.U[:, 3]},
-                       cell_fields={"patch": cell_patch.astype(float)})
+            xdmf.write(float(r.lam), point_fields={"displacement": smp.displacement(r.U), "twist": smp.twist(r.U)},
+                       cell_fields={"patch": smp.patch.astype(float)})
     return path
 
 
@@ -38,12 +38,12 @@ def render_deformed(filename, shapes, title=None, radius=None, rotation=None):
     for shape in shapes:
         model, U = shape[0], shape[1]
         offset = np.asarray(shape[2] if len(shape) > 2 else np.zeros(3), dtype=float)
-        points, segments, basis, _ = sample_model(model)
-        u = basis @ U[:, :3]
-        pts.append(points + u + offset)
-        segs.append(segments + n0)
+        smp = Sampler(model)
+        u = smp.displacement(U)
+        pts.append(smp.points + u + offset)
+        segs.append(smp.segments + n0)
         vals.append(np.linalg.norm(u, axis=1))
-        n0 += len(points)
+        n0 += len(smp.points)
     pts = np.vstack(pts) if rotation is None else np.vstack(pts) @ np.asarray(rotation, dtype=float).T
     return render_fibres(pts, np.vstack(segs), np.concatenate(vals), str(filename), radius=radius,
                          title=title, scalar_label="displacement magnitude")
