@@ -40,8 +40,9 @@ def mainspring_exact(f, L, EI, EA):
 
 
 def mainspring_scene(degree=6, n_elements=10, patches=1, radius=1e-3, L=1.0, E=1e6, turns=1.0,
-                     strip_factor=100.0, effects=None):
-    """Cantilever on the x axis, clamped at x = 0, end moment M = turns·2πEI/L about z."""
+                     strip_factor=100.0, effects=None, free_stretch=False):
+    """Cantilever on the x axis, clamped at x = 0, end moment M = turns·2πEI/L about z.
+    ``free_stretch``: see :meth:`~isofin_fx.scene.Scene.clamp`."""
     sec, mat = circular_section(radius), Material(E, 0.3)
     m = Model()
     pieces = [curves.refine(curves.elevate_degree(curves.line([k * L / patches, 0, 0],
@@ -49,7 +50,7 @@ def mainspring_scene(degree=6, n_elements=10, patches=1, radius=1e-3, L=1.0, E=1
                             n_elements) for k in range(patches)]
     last = _chain(m, pieces, sec, mat, strip_factor)
     s = Scene(m, effects=effects)
-    s.clamp(0, "start")
+    s.clamp(0, "start", free_stretch=free_stretch)
     s.end_moment(last, turns * 2 * np.pi * E * sec.I3 / L, axis=(0, 0, 1))
     return s
 
@@ -67,12 +68,13 @@ def _chain(model, pieces, section, material, strip_factor):
     return prev
 
 
-def run_mainspring(n_steps=8, **kw):
-    """Roll-up: tip errors against :func:`mainspring_exact` at every converged step."""
+def run_mainspring(n_steps=8, options=None, n_gauss=None, **kw):
+    """Roll-up: tip errors against :func:`mainspring_exact` at every converged step (Newton ``options``,
+    ``n_gauss`` Gauss points per span; ``kw`` go to :func:`mainspring_scene`)."""
     s = mainspring_scene(**kw)
     t0 = time.perf_counter()
-    pb = Problem(s)
-    res = solve(pb, n_steps=n_steps)
+    pb = Problem(s, n_gauss=n_gauss)
+    res = solve(pb, n_steps=n_steps, options=options)
     m, sec, E = s.model, s.model.patches[0].section, s.model.patches[0].material.E
     L = np.ptp(m.X[:, 0])
     tip, prev = s.moments[0].end, s.moments[0].prev
@@ -96,9 +98,10 @@ BEND45_CONTINUUM = np.array([-13.6040, -23.5585, 53.4718])  # [C] Kirchhoff, EA 
 BEND45_LITERATURE = np.array([[-14.05, -13.40], [-24.25, -23.42], [53.30, 54.55]])  # Marino 2017 via the paper
 
 
-def bend45_scene(degree=6, n_elements=16, patches=1, J=None, strip_factor=100.0):
+def bend45_scene(degree=6, n_elements=16, patches=1, J=None, strip_factor=100.0, free_stretch=False):
     """R = 100, 45°, clamped at the origin with tangent +y, centre (100, 0, 0), tip load P = 600 along +z;
-    1×1 section, E = 1e7, ν = 0, J = 1/6 (= I2 + I3, the isofin convention) unless given."""
+    1×1 section, E = 1e7, ν = 0, J = 1/6 (= I2 + I3, the isofin convention) unless given.
+    ``free_stretch``: see :meth:`~isofin_fx.scene.Scene.clamp`."""
     R = 100.0
     sec, mat = rectangular_section(1.0, 1.0, J), Material(1e7, 0.0)
     m = Model()
@@ -106,15 +109,16 @@ def bend45_scene(degree=6, n_elements=16, patches=1, J=None, strip_factor=100.0)
     last = _chain(m, [curves.circular_arc([R, 0, 0], R, angles[k], angles[k + 1], degree=degree,
                                           n_elements=n_elements) for k in range(patches)], sec, mat, strip_factor)
     s = Scene(m)
-    s.clamp(0, "start")
+    s.clamp(0, "start", free_stretch=free_stretch)
     s.load(m.patches[last].nodes[-1], (2,), (600.0,))
     return s
 
 
-def run_bend45(n_steps=6, options=None, **kw):
+def run_bend45(n_steps=6, options=None, n_gauss=None, **kw):
+    """Tip displacement at P = 600 against the continuum value (``kw`` go to :func:`bend45_scene`)."""
     s = bend45_scene(**kw)
     t0 = time.perf_counter()
-    pb = Problem(s)
+    pb = Problem(s, n_gauss=n_gauss)
     res = solve(pb, n_steps=n_steps, options=options)
     tip = next(n for (n, c) in s.forces)
     u = res[-1].U[tip, :3]
@@ -266,9 +270,7 @@ def run_undulated(max_strain=0.5, n_steps=50, curve=None, radius=1e-3, callback=
     t0 = time.perf_counter()
     s.fix(tip, (0,), values=(max_strain * L,))
     pb = Problem(s)
-    # initial slope from a tiny first step of the same problem
-    r1 = solve(pb, n_steps=1, lam_end=1e-5)[-1]
-    slope = (pb.reactions(r1.f_int, [tip])[0] / EA) / (1e-5 * max_strain)
+    slope = run_undulated_slope(curve, radius)["initial_slope"]
     res = solve(pb, n_steps=n_steps, callback=callback)
     F = np.array([pb.reactions(r.f_int, [tip])[0] / EA for r in res])
     fr = np.array([r.energy[1] / max(r.energy[1].sum(), 1e-300) for r in res])  # role "fibre"
@@ -276,3 +278,28 @@ def run_undulated(max_strain=0.5, n_steps=50, curve=None, radius=1e-3, callback=
                 initial_slope=float(slope), initial_slope_exact=float(undulated_initial_slope(curve, EA, EI)),
                 effects=pb.effects, dofs=pb.n_dofs, iterations=[r.iterations for r in res[1:]],
                 seconds=time.perf_counter() - t0, results=res, problem=pb)
+
+
+def run_undulated_slope(curve=None, radius=1e-3, n_gauss=None):
+    """Small-load slope d(F/EA)/d(δ/L) of the finite-element fibre of :func:`undulated_scene`, exactly: the
+    Schur complement k = K_tt − K_tf K_ff⁻¹ K_ft of the tangent at the reference state on the loaded
+    end's x DOF (no load step, no Newton tolerance), against :func:`undulated_initial_slope` of the same
+    curve.  Returns a dict like the other ``run_*``."""
+    curve = undulated_curve() if curve is None else curve
+    s, tip = undulated_scene(curve, radius)
+    sec, mat = s.model.patches[0].section, s.model.patches[0].material
+    EA, EI = mat.E * sec.A, mat.E * sec.I3
+    L = float(np.linalg.norm(curve.points[-1] - curve.points[0]))
+    s.fix(tip, (0,))
+    t0 = time.perf_counter()
+    pb = Problem(s, n_gauss=n_gauss)
+    pb.evaluate(np.zeros((pb.n_nodes, 4)), 0.0, order=2)
+    e = np.zeros(pb.n_dofs)
+    t = tip * pb.bs + list(pb.comps).index(0)
+    e[t] = 1.0
+    y = pb.tangent_times(e)  # K e_t: column t of the tangent
+    du = pb.solve_linear(-y)  # K_ff du_f = −K_ft
+    k = y[t] + y @ du  # K_tt + K_tf du_f (K symmetric)
+    seconds = time.perf_counter() - t0
+    return dict(initial_slope=float(k * L / EA), initial_slope_exact=float(undulated_initial_slope(curve, EA, EI)),
+                effects=pb.effects, dofs=pb.n_dofs, iterations=[], seconds=seconds, results=[], problem=pb)

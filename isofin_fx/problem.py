@@ -5,6 +5,8 @@ the effect set are the columns ``comps`` of ``U``, numbered node-major (node i, 
 Each rank evaluates the elements it owns (see :mod:`isofin_fx.assembly`), residuals are summed over ranks
 and the tangent is a distributed PETSc BAIJ matrix with one sparsity pattern for the whole run.
 """
+import time
+
 import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
@@ -26,6 +28,11 @@ class Problem:
     comm : MPI communicator.
     prefix : PETSc options prefix of the linear solver (default MUMPS LU on the BAIJ tangent; override e.g.
         ``-isofin_pc_factor_mat_solver_type umfpack``).
+
+    ``timings`` accumulates wall time [s] over the problem's life: ``kernel`` (the element kernels of
+    :meth:`evaluate`), ``assembly`` (the rest of :meth:`evaluate`: residual and tangent assembly, end
+    moments) and ``solve`` (:meth:`solve_linear`: constraints, factorisation, solve); ``solves`` counts
+    the linear solves (Newton iterations, failed attempts included).
     """
 
     def __init__(self, scene, effects=None, n_gauss=None, comm=MPI.COMM_WORLD, prefix="isofin_"):
@@ -56,6 +63,7 @@ class Problem:
         self._buffers = [dict(Ke=np.zeros((g.cells.shape[0],) + (self.bs * g.cells.shape[1],) * 2),
                               Fe=np.zeros((g.cells.shape[0], self.bs * g.cells.shape[1])),
                               En=np.zeros((g.cells.shape[0], 3))) for g in self.groups]
+        self.timings = dict(kernel=0.0, assembly=0.0, solve=0.0, solves=0)
 
     @property
     def n_dofs(self):
@@ -106,6 +114,8 @@ class Problem:
         ``f_abs`` (sum of absolute element contributions: a round-off scale), ``load_norm`` (‖loads at λ‖₂), and, for order 2, the tangent
         assembled into ``self.A`` (constraints not yet applied).
         """
+        t_start = time.perf_counter()
+        t_kernel = 0.0
         X = self.scene.model.X
         U = np.ascontiguousarray(U, dtype=float)
         if not np.all(np.isfinite(U)):
@@ -119,8 +129,10 @@ class Problem:
             lo, hi = self.layout.element_ranges[k]
             sl = slice(lo, hi)
             Ke, Fe, En = buf["Ke"][sl], buf["Fe"][sl], buf["En"][sl]
+            t0 = time.perf_counter()
             element_kernel(X, U, g.cells[sl], g.sign[sl], g.R[sl], g.wq[sl], g.Q[sl], g.nA[sl], g.Mr[sl],
                            g.coef[sl], self.comps, order, Ke, Fe, En)
+            t_kernel += time.perf_counter() - t0
             np.add.at(energy, g.role[sl], En)
             if order >= 1:
                 idx = (g.cells[sl, :, None] * self.bs + np.arange(self.bs)).reshape(hi - lo, -1)
@@ -159,6 +171,8 @@ class Problem:
                 self._add_moment_tangent(mo, H_)
             assembly.finish_matrix(self.A)
             self._bc_applied = False
+        self.timings["kernel"] += t_kernel
+        self.timings["assembly"] += time.perf_counter() - t_start - t_kernel
         return out
 
     def _add_moment_tangent(self, mo, H):
@@ -182,6 +196,7 @@ class Problem:
         Constraints are applied symmetrically (rows and columns zeroed, unit diagonal) before the solve.
         Returns du (n_dofs,) on every rank.
         """
+        t0 = time.perf_counter()
         r = rhs.copy()
         r[self.fixed] = 0.0
         assembly.from_global_array(self.layout, r, self.b)
@@ -198,7 +213,19 @@ class Problem:
         if not np.all(np.isfinite(du)):
             raise FloatingPointError("linear solve returned NaN/inf: singular tangent (unsupported structure?)")
         du[self.fixed] = 0.0
+        self.timings["solve"] += time.perf_counter() - t0
+        self.timings["solves"] += 1
         return du
+
+    def tangent_times(self, v):
+        """A v (n_dofs,) for a DOF vector v (n_dofs,), with A the tangent of the last order-2
+        :meth:`evaluate` before constraints are applied (so call it before :meth:`solve_linear`)."""
+        if getattr(self, "_bc_applied", True):
+            raise RuntimeError("tangent_times needs the tangent of an order-2 evaluate() not yet used by "
+                               "solve_linear() (which applies the constraints to it)")
+        assembly.from_global_array(self.layout, v, self.b)
+        self.A.mult(self.b, self.x)
+        return assembly.to_global_array(self.layout, self.x)
 
     def _fixed_local(self):
         if not hasattr(self, "_fixed_loc"):

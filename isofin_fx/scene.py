@@ -87,12 +87,27 @@ class Scene:
         for c, v in zip(comps, vals):
             self.forces[(node, c)] = self.forces.get((node, c), 0.0) + float(v)
 
-    def clamp(self, patch, end="start"):
-        """Clamp a patch end: translations of the end node and its neighbour, twist of the end node."""
+    def clamp(self, patch, end="start", free_stretch=False):
+        """Clamp a patch end: translations of the end node and its neighbour, twist of the end node.
+
+        Fixing the neighbour also fixes the end's axial strain to zero (the reference code's clamp): an
+        O(h) over-constraint, with an error proportional to the axial strain the exact solution has there
+        (docs: README "Accuracy and cost").  ``free_stretch=True`` leaves the neighbour free along the
+        end tangent, which then must be a coordinate axis (else ValueError): position, direction and twist
+        are held, the stretch is free.
+        """
         nodes = self.model.patches[patch].nodes
         e, nb = (nodes[0], nodes[1]) if end == "start" else (nodes[-1], nodes[-2])
         self.fix(e, (0, 1, 2, 3))
-        self.fix(nb, (0, 1, 2))
+        comps = [0, 1, 2]
+        if free_stretch:
+            t = self.model.X[nb] - self.model.X[e]
+            axis = int(np.argmax(np.abs(t)))
+            if np.abs(np.delete(t, axis)).max() > 1e-12 * np.abs(t).max():
+                raise ValueError(f"free_stretch clamp of patch {patch}: the end tangent {t / np.linalg.norm(t)} "
+                                 "is not along a coordinate axis")
+            comps.remove(axis)
+        self.fix(nb, comps)
 
     def pin(self, node, twist=True):
         """Pin a node (translations; and its twist unless ``twist=False``)."""
