@@ -25,6 +25,9 @@ demo: setup
 test: setup
 	$(PY) -m pytest -q -x -p no:cacheprovider
 
+study: setup
+	NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1 $(PY) demos/demo_work_precision.py --out out/study
+
 bench: setup
 	$(PY) -m pytest -q tests/benchmarks --benchmark-enable --benchmark-json=out/benchmarks.json -o addopts=""
 

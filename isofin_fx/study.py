@@ -193,25 +193,29 @@ def sweep(case, degrees, elements, repeats=1, warmup=True, **kw):
     return [best_of(case, p, n, repeats, **kw) for p in degrees for n in ns(p)]
 
 
-def fit_rate(x, error, window=(1e-11, 1e-2)):
+def fit_rate(x, error, window=(1e-11, 1e-2), last=None):
     """Least-squares slope r of log(error) = c − r log(x) over the points with error in ``window`` (above
-    the round-off or reference floor, below the pre-asymptotic range).  Returns (r, number of points);
-    r is NaN with fewer than 2 points.  With x = elements, r is the h-rate (error ~ h^r); with x = DOFs
-    the rate per DOF."""
+    the round-off or reference floor, below the pre-asymptotic range), or only the ``last`` of them
+    (largest x).  Returns (r, number of points); r is NaN with fewer than 2 points.  With x = elements, r
+    is the h-rate (error ~ h^r); with x = DOFs the rate per DOF."""
     x, e = np.asarray(x, float), np.asarray(error, float)
-    keep = np.isfinite(e) & (e >= window[0]) & (e <= window[1])
-    if keep.sum() < 2:
-        return np.nan, int(keep.sum())
+    order = np.argsort(x)
+    x, e = x[order], e[order]
+    keep = np.flatnonzero(np.isfinite(e) & (e >= window[0]) & (e <= window[1]))
+    if last is not None:
+        keep = keep[-last:]
+    if len(keep) < 2:
+        return np.nan, int(len(keep))
     slope = np.polyfit(np.log(x[keep]), np.log(e[keep]), 1)[0]
-    return float(-slope), int(keep.sum())
+    return float(-slope), int(len(keep))
 
 
-def fit_rates(samples, window=(1e-11, 1e-2), x="n_elements"):
+def fit_rates(samples, window=(1e-11, 1e-2), x="n_elements", last=None):
     """{degree: (rate, points)} of :func:`fit_rate` per degree (x: "n_elements" or "dofs")."""
     out = {}
     for p in sorted({s.degree for s in samples}):
-        ss = sorted((s for s in samples if s.degree == p), key=lambda s: s.n_elements)
-        out[p] = fit_rate([getattr(s, x) for s in ss], [s.error for s in ss], window)
+        ss = [s for s in samples if s.degree == p]
+        out[p] = fit_rate([getattr(s, x) for s in ss], [s.error for s in ss], window, last)
     return out
 
 

@@ -131,6 +131,9 @@ def test_fit_rate_and_cheapest():
     e[0], e[-1] = 0.5, 1e-14
     r, k = study.fit_rate(n, e, window=(1e-11, 1e-1))
     assert r == pytest.approx(4.0, abs=1e-12) and k == 5
+    e[3] *= 10  # a pre-asymptotic bump at 16 elements: only the last 2 points in the window are clean
+    r, k = study.fit_rate(n[::-1], e[::-1], window=(1e-11, 1e-1), last=2)  # (order of the points is irrelevant)
+    assert r == pytest.approx(4.0, abs=1e-12) and k == 2
     nan = np.array([np.nan])
 
     def sample(err, t):
