@@ -8,8 +8,9 @@ the dual (linearised) problem loaded by J — the response to a tip force or mom
 Galerkin orthogonality gives J(u) − J(u_h) = a(u − u_h, z − z_h) + O(‖u − u_h‖²), so
 |J(u) − J(u_h)| ≤ C ‖u − u_h‖_E ‖z − z_h‖_E = O(h^{2(p-1)}) — at least the L² (Aubin–Nitsche) rate
 min(p + 1, 2p − 2) of the field.  Gauss quadrature with p + 1 points per span does not lower it.
-Measured (README, docs/work_precision.png): mainspring 4.0, 4.0, 8.0, 10, 12 for p = 2…6 (2p for
-p ≠ 3), 45° bend 3–3.6, 5.3–5.8, 6.2–8, 9.3–9.8, 12 — every one ≥ 2(p − 1).  The tests assert the
+Measured pairwise rates: quarter-turn mainspring (r/L = 1e-2, these tests) 4.0, 4.0, 8.0, 10, 12 for
+p = 2…6; 45° bend 3–3.6, 5.3–5.8, 6.2–8, 9.3–9.8, 12 (README "Accuracy and cost" for the study's
+least-squares rates) — every one ≥ 2(p − 1).  The tests assert the
 pairwise rates ≥ 2(p − 1) − 0.3 on meshes whose errors lie between 1e-10 and 1e-2 (asserted too).
 
 The clamps here hold position, direction and twist but not the stretch (``free_stretch=True``): the
