@@ -33,12 +33,16 @@ values and the errors; then the end state, the largest errors, Newton iterations
 
 Output (in ``--out``, default ``out/mainspring``)
 -------------------------------------------------
+Written while the run goes, each step before the next starts (:class:`isofin_fx.report.RunWriter`):
 ``single_patch.xdmf``, ``two_patches.xdmf``: deformed beam per load step (t = load factor, fields
-``displacement``, ``twist``, ``patch``); ``tip.csv`` and ``tip.png``: tip x/L, y/L against f with the
-analytic curve; ``deformed.png``: the single patch at every load step, coloured by |displacement|;
-``summary.json``: the key numbers.
+``displacement``, ``twist``, ``patch``); ``single_patch.csv``, ``two_patches.csv``: step, λ, Newton
+iterations, energies and the tip position per step; ``single_patch.checkpoint/``,
+``two_patches.checkpoint/``: the full state of every step.  After the run: ``tip.csv`` and ``tip.png``: tip
+x/L, y/L against f with the analytic curve; ``deformed.png``: the single patch at every load step, coloured
+by |displacement|; ``summary.json``: the key numbers.
 
-Run it with ``python demos/demo_mainspring.py --out /tmp/mainspring``.
+Run it with ``python demos/demo_mainspring.py --out /tmp/mainspring``; after an interruption,
+``--restart`` continues each variant from its last checkpointed step (with the same load increments).
 """
 import argparse
 import time
@@ -57,6 +61,8 @@ parser.add_argument("--degree", type=int, default=6, help="polynomial degree p o
 parser.add_argument("--elements", type=int, default=10, help="elements per patch")
 parser.add_argument("--steps", type=int, default=8, help="load steps to M = 2 pi EI / L")
 parser.add_argument("--strip-factor", type=float, default=100.0, help="bending-strip stiffness factor")
+parser.add_argument("--turns", type=float, default=1.0, help="end moment M = turns 2 pi EI / L at f = 1")
+parser.add_argument("--restart", action="store_true", help="continue from the checkpoints in --out")
 args = parser.parse_args()
 
 t_start = time.perf_counter()
@@ -64,10 +70,20 @@ L, E, r = 1.0, 1e6, 1e-3
 EI, EA = E * np.pi * r**4 / 4, E * np.pi * r**2
 variants = {"single_patch": dict(patches=1), "two_patches": dict(patches=2, strip_factor=args.strip_factor)}
 
+
+
+def tip_row(problem, step):
+    """CSV columns of a step: the tip position (x, y)."""
+    end = problem.scene.moments[0].end
+    x = problem.scene.model.X[end] + step.U[end, :3]
+    return dict(tip_x=x[0], tip_y=x[1])
+
+
 runs, tables, summary = {}, [], {}
 for name, kw in variants.items():
+    writer = report.RunWriter(args.out, name, row=tip_row, restart=args.restart)
     run = run_mainspring(n_steps=args.steps, degree=args.degree, n_elements=args.elements, radius=r, L=L, E=E,
-                         **kw)
+                         turns=args.turns, writer=writer, **kw)
     runs[name] = run
     model, moment = run["problem"].scene.model, run["problem"].scene.moments[0]
     # tip rotation: angle of the end chord, unwrapped over the load steps (it passes π)
@@ -113,8 +129,6 @@ summary["comparison"] = report.compare(
 
 # output
 out = args.out
-for name, run in runs.items():
-    report.write_series(out / f"{name}.xdmf", run["problem"].scene.model, run["results"])
 report.write_table(out / "tip.csv", list(tables[0]), tables)
 f_exact = np.linspace(0, f_end, 201)
 exact = np.array([mainspring_exact(f, L, EI, EA)[0] for f in f_exact]) / L
@@ -132,5 +146,6 @@ summary.update(beam=dict(L=L, E=E, radius=r, EI=EI, EA=EA), reference="[A] circl
                "(isofin_fx.benchmarks.mainspring_exact, with the model's stretch-curvature coupling)",
                wall_time_s=time.perf_counter() - t_start)
 write_json(out / "summary.json", summary)
-print(f"\nwrote {out}/: single_patch.xdmf, two_patches.xdmf, tip.csv, tip.png, deformed.png, summary.json "
+print(f"\nwrote {out}/: single_patch.xdmf, two_patches.xdmf (and .csv, .checkpoint/), tip.csv, tip.png, "
+      f"deformed.png, summary.json "
       f"({summary['wall_time_s']:.1f} s)")

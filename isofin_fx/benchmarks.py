@@ -67,12 +67,19 @@ def _chain(model, pieces, section, material, strip_factor):
     return prev
 
 
-def run_mainspring(n_steps=8, **kw):
-    """Roll-up: tip errors against :func:`mainspring_exact` at every converged step."""
+def _solve(pb, n_steps, options=None, writer=None):
+    """solve() with an optional :class:`~isofin_fx.report.RunWriter` (step output, restart)."""
+    return solve(pb, n_steps=n_steps, options=options, callback=writer,
+                 history=writer.start(pb) if writer is not None else None)
+
+
+def run_mainspring(n_steps=8, writer=None, **kw):
+    """Roll-up: tip errors against :func:`mainspring_exact` at every converged step.  ``writer``: a
+    :class:`~isofin_fx.report.RunWriter` for the steps (and restart), in this and the other ``run_*``."""
     s = mainspring_scene(**kw)
     t0 = time.perf_counter()
     pb = Problem(s)
-    res = solve(pb, n_steps=n_steps)
+    res = _solve(pb, n_steps, writer=writer)
     m, sec, E = s.model, s.model.patches[0].section, s.model.patches[0].material.E
     L = np.ptp(m.X[:, 0])
     tip, prev = s.moments[0].end, s.moments[0].prev
@@ -111,11 +118,11 @@ def bend45_scene(degree=6, n_elements=16, patches=1, J=None, strip_factor=100.0)
     return s
 
 
-def run_bend45(n_steps=6, options=None, **kw):
+def run_bend45(n_steps=6, options=None, writer=None, **kw):
     s = bend45_scene(**kw)
     t0 = time.perf_counter()
     pb = Problem(s)
-    res = solve(pb, n_steps=n_steps, options=options)
+    res = _solve(pb, n_steps, options, writer)
     tip = next(n for (n, c) in s.forces)
     u = res[-1].U[tip, :3]
     return dict(tip_displacement=u.tolist(), reference=BEND45_CONTINUUM.tolist(),
@@ -149,12 +156,12 @@ def arch_scene(degree=6, n_elements=16, v_max=1.18, effects=None):
     return s, int(n1[-1])
 
 
-def run_arch(n_steps=59, **kw):
+def run_arch(n_steps=59, writer=None, **kw):
     """Load–deflection path; the limit load from a parabola through the three highest points."""
     s, crown = arch_scene(**kw)
     t0 = time.perf_counter()
     pb = Problem(s)
-    res = solve(pb, n_steps=n_steps)
+    res = _solve(pb, n_steps, writer=writer)
     R, EI = 100.0, 1e6
     v = np.array([-r.U[crown, 1] / R for r in res])
     lam = np.array([-pb.reactions(r.f_int, [crown])[1] * R**2 / EI for r in res])

@@ -1,4 +1,4 @@
-"""Output: XDMF time series of sampled curves (dolfinx), CSV step tables, JSON summaries.
+"""Output: XDMF time series of sampled curves (dolfinx), CSV step tables, JSON summaries, checkpoints.
 
 XDMF layout: one linear interval mesh in 3D (the sampled polyline), then per ``write`` call one time step of
 every field: point fields as P1 functions (scalars, or 3-component vectors), cell fields as DG0 functions.
@@ -280,3 +280,79 @@ def sample_model(model, n_per_element=8):
     basis = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                        shape=(n0, model.n_nodes))
     return (np.concatenate(pts)[:, 0], np.concatenate(segs), basis, np.concatenate(cell_patch))
+
+
+_STEP_FILE = "step_{:06d}.npz"
+
+
+class Checkpoint:
+    """Converged states of a run in the directory ``path``: one ``step_NNNNNN.npz`` per step.
+
+    ``write(step, lam, U, **arrays)`` stores the step index, the load factor λ, the nodal state U
+    (n_nodes, 4) and any further arrays (residual history, energies, ...).  Each file is written to a
+    temporary name in the same directory, flushed and fsynced, and then renamed onto its final name
+    (``os.replace`` is atomic), so a killed run leaves only complete files, one per finished step.
+    Creating a Checkpoint deletes the step files after ``first_step`` (left from an earlier run: a fresh run
+    has ``first_step=0``, a run restarted from step k has ``first_step=k``).  Call on one rank.
+    """
+
+    def __init__(self, path, first_step=0):
+        self.path = Path(path)
+        _ensure_parent(self.path / _STEP_FILE.format(0))
+        for step in checkpoint_steps(self.path):
+            if step > first_step:
+                (self.path / _STEP_FILE.format(step)).unlink()
+
+    def write(self, step, lam, U, **arrays) -> Path:
+        """Store one converged step (see the class); returns the file's path."""
+        U = np.asarray(U, dtype=np.float64)
+        if U.ndim != 2 or U.shape[1] != 4 or not np.all(np.isfinite(U)):
+            raise ValueError(f"checkpoint state U must be a finite (n_nodes, 4) array, got shape {U.shape}")
+        if {"step", "lam", "U"} & set(arrays):
+            raise ValueError("checkpoint arrays may not be called 'step', 'lam' or 'U'")
+        final = self.path / _STEP_FILE.format(int(step))
+        tmp = final.with_name("." + final.name + ".tmp")
+        try:
+            with open(tmp, "wb") as f:
+                np.savez(f, step=np.int64(step), lam=np.float64(lam), U=U, **arrays)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, final)
+        except OSError as err:
+            raise OSError(f"cannot write checkpoint {str(final)!r}: {err}") from err
+        return final
+
+
+def checkpoint_steps(path) -> list:
+    """Sorted step indices of the complete step files in the checkpoint directory ``path``."""
+    path = Path(path)
+    if not path.is_dir():
+        raise FileNotFoundError(f"no checkpoint directory {str(path)!r}")
+    steps = []
+    for f in path.glob("step_*.npz"):
+        try:
+            steps.append(int(f.stem[5:]))
+        except ValueError:
+            continue
+    return sorted(steps)
+
+
+def read_checkpoint(path, step=None) -> dict:
+    """{"step", "lam", "U" (n_nodes, 4), further arrays} of step ``step`` (default: the last) of a checkpoint
+    directory; FileNotFoundError if there is no such step, ValueError if the file is not a checkpoint."""
+    steps = checkpoint_steps(path)
+    if not steps:
+        raise FileNotFoundError(f"checkpoint directory {str(path)!r} holds no steps")
+    step = steps[-1] if step is None else int(step)
+    if step not in steps:
+        raise FileNotFoundError(f"checkpoint {str(path)!r} has no step {step} (steps {steps[0]}..{steps[-1]})")
+    file = Path(path) / _STEP_FILE.format(step)
+    try:
+        with np.load(file, allow_pickle=False) as data:
+            out = {k: data[k] for k in data.files}
+    except (OSError, ValueError, EOFError) as err:
+        raise ValueError(f"{str(file)!r} is not a checkpoint file: {err}") from err
+    if not {"step", "lam", "U"} <= set(out):
+        raise ValueError(f"{str(file)!r} is not a checkpoint file: no step, lam or U")
+    out["step"], out["lam"] = int(out["step"]), float(out["lam"])
+    return out

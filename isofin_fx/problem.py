@@ -76,6 +76,9 @@ class Problem:
         self.free = np.setdiff1d(np.arange(self.n_dofs), self.fixed)
         self.f_ext = np.zeros(self.n_dofs)
         for (node, c), v in sc.forces.items():
+            if v != 0.0 and (node, c) in sc.prescribed:
+                raise ValueError(f"contradictory supports: a load on node {node} component {c}, which is "
+                                 "prescribed (the load would only add to the reaction there)")
             if c in pos:
                 self.f_ext[node * self.bs + pos[c]] += v
             elif v != 0.0:
@@ -94,6 +97,8 @@ class Problem:
 
     def impose(self, U, lam):
         """Copy of ``U`` with the prescribed values at load factor ``lam``."""
+        if np.shape(U) != (self.n_nodes, 4):
+            raise ValueError(f"state U must have shape (n_nodes, 4) = ({self.n_nodes}, 4), got {np.shape(U)}")
         u = self.dofs(U)
         u[self.fixed] = lam * self.fixed_values
         return self.nodal(u, U)
@@ -307,9 +312,9 @@ def _chord_angle(X, U, mo):
     c1, c2 = c @ b1, c @ b2
     r2 = c1 * c1 + c2 * c2
     th = np.arctan2(c2, c1)
-    if getattr(mo, "_last", None) is not None:  # unwrap against the last evaluated angle
-        th += 2 * np.pi * np.round((mo._last - th) / (2 * np.pi))
-    mo._last = th
+    if mo.angle is not None:  # unwrap against the last evaluated angle
+        th += 2 * np.pi * np.round((mo.angle - th) / (2 * np.pi))
+    mo.angle = th
     g = (-c2 * b1 + c1 * b2) / r2
     h11, h22, h12 = 2 * c1 * c2 / r2**2, -2 * c1 * c2 / r2**2, (c2 * c2 - c1 * c1) / r2**2
     H = h11 * np.outer(b1, b1) + h22 * np.outer(b2, b2) + h12 * (np.outer(b1, b2) + np.outer(b2, b1))

@@ -2,7 +2,8 @@
 printed comparison of computed against reference values.
 
 Every function takes plain results (:class:`~isofin_fx.solvers.StepResult` lists, models, numbers), so a
-demo reads as: run a benchmark, then hand its results to these writers.
+demo reads as: run a benchmark, then hand its results to these writers.  :class:`RunWriter` writes a run
+while it goes (the solver's step callback), with a checkpoint to restart it from.
 """
 from __future__ import annotations
 
@@ -10,8 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import StepTable, XDMFSeries, sample_model
+from .io import Checkpoint, StepTable, XDMFSeries, checkpoint_steps, read_checkpoint, sample_model
 from .plot import render_fibres
+from .solvers import StepResult
+
+
+def _write_step(xdmf, basis, cell_patch, result):
+    xdmf.write(float(result.lam), point_fields={"displacement": basis @ result.U[:, :3],
+                                                "twist": basis @ result.U[:, 3]},
+               cell_fields={"patch": cell_patch.astype(float)})
 
 
 def write_series(path, model, results, n_per_element=8):
@@ -21,9 +29,92 @@ def write_series(path, model, results, n_per_element=8):
     points, segments, basis, cell_patch = sample_model(model, n_per_element)
     with XDMFSeries(Path(path), points, segments) as xdmf:
         for r in results:
-            xdmf.write(float(r.lam), point_fields={"displacement": basis @ r.U[:, :3], "twist": basis @ r.U[:, 3]},
-                       cell_fields={"patch": cell_patch.astype(float)})
+            _write_step(xdmf, basis, cell_patch, r)
     return path
+
+
+_CHECKPOINT_FIELDS = ("iterations", "residuals", "energy", "external", "f_int", "seconds")
+
+
+class RunWriter:
+    """Output of a run written step by step: pass it as the ``callback`` of :func:`~isofin_fx.solvers.solve`.
+
+    RunWriter(directory, name, row=None, restart=False); call :meth:`start` with the problem before the
+    run.  Each converged step is on disk before the solver goes on, in
+
+    * ``<name>.xdmf`` (+ ``.h5``): the deformed centreline, fields as in :func:`write_series`;
+    * ``<name>.csv``: step, lam, iterations, residual (last residual norm), energy (internal), external
+      (potential of the loads), and the columns of ``row(problem, result)`` (a dict), if given;
+    * ``<name>.checkpoint/``: the full state (:class:`~isofin_fx.io.Checkpoint`): U (n_nodes, 4), λ and
+      step, the other StepResult fields and the end moments' angles (their turn count).
+
+    With ``restart=True``, :meth:`start` reads the checkpoint of an earlier (killed or finished) run, sets the
+    end moments' angles of its last step, rewrites the XDMF and CSV of its steps and returns them as the
+    ``history`` to continue (``solve(..., history=writer.start(problem))``).
+    """
+
+    def __init__(self, directory, name, row=None, restart=False, n_per_element=8):
+        self.directory, self.name, self.row = Path(directory), str(name), row
+        self.restart, self.n_per_element = bool(restart), n_per_element
+        self.problem = None
+
+    @property
+    def checkpoint_path(self):
+        return self.directory / f"{self.name}.checkpoint"
+
+    def start(self, problem):
+        """Open the output for ``problem``; returns the history to continue (an empty list unless restarting)."""
+        self.problem = problem
+        history = restart(self.checkpoint_path, problem) if self.restart else []
+        points, segments, self._basis, self._cells = sample_model(problem.scene.model, self.n_per_element)
+        self._xdmf = XDMFSeries(self.directory / f"{self.name}.xdmf", points, segments)
+        self._table = None
+        self._checkpoint = Checkpoint(self.checkpoint_path, first_step=history[-1].step if history else 0)
+        for r in history:
+            self._write(r, checkpoint=False)
+        return history
+
+    def __call__(self, result):
+        if self.problem is None:
+            raise ValueError("RunWriter.start(problem) must be called before the run")
+        self._write(result, checkpoint=True)
+
+    def _write(self, r, checkpoint):
+        if checkpoint:  # the state first: the CSV and XDMF never hold a step the checkpoint has not
+            self._checkpoint.write(r.step, r.lam, r.U, moment_angles=np.array(
+                [np.nan if m.angle is None else m.angle for m in self.problem.scene.moments]),
+                **{k: np.asarray(getattr(r, k), dtype=float) for k in _CHECKPOINT_FIELDS})
+        _write_step(self._xdmf, self._basis, self._cells, r)
+        row = dict(step=r.step, lam=r.lam, iterations=r.iterations, residual=r.residuals[-1] if r.residuals
+                   else None, energy=float(np.sum(r.energy)), external=r.external)
+        row.update(self.row(self.problem, r) if self.row else {})
+        if self._table is None:
+            self._table = StepTable(self.directory / f"{self.name}.csv", list(row))
+        self._table.append(row)
+
+
+def restart(path, problem):
+    """The converged steps of a checkpoint directory as StepResults (step 0 first), ready for
+    ``solve(problem, ..., history=...)``; the end moments of ``problem`` get the angles of the last step.
+    ValueError if the steps are not 0, 1, …, k or do not fit the problem."""
+    steps = checkpoint_steps(path)
+    if steps != list(range(len(steps))) or not steps:
+        raise ValueError(f"checkpoint {str(path)!r} must hold the steps 0..k without gaps, has {steps}")
+    history = []
+    for k in steps:
+        c = read_checkpoint(path, k)
+        if c["U"].shape != (problem.n_nodes, 4):
+            raise ValueError(f"checkpoint {str(path)!r} holds a state of shape {c['U'].shape}, the problem has "
+                             f"({problem.n_nodes}, 4)")
+        history.append(StepResult(c["step"], c["lam"], c["U"], int(c["iterations"]), c["residuals"].tolist(),
+                                  c["energy"], float(c["external"]), c["f_int"], float(c["seconds"])))
+    angles = c["moment_angles"]
+    if len(angles) != len(problem.scene.moments):
+        raise ValueError(f"checkpoint {str(path)!r} has {len(angles)} end-moment angles, the problem "
+                         f"{len(problem.scene.moments)} end moments")
+    for m, a in zip(problem.scene.moments, angles):
+        m.angle = None if np.isnan(a) else float(a)
+    return history
 
 
 def render_deformed(filename, shapes, title=None, radius=None, rotation=None):

@@ -1,7 +1,9 @@
 """Scenes: a model with supports, loads and the effects (kinematics and energy terms) it calls for.
 
 Nodal components are 0, 1, 2 (u_x, u_y, u_z) and 3 (twist θ about the node's direction).  Prescribed
-values and loads are given at load factor λ = 1 and scaled by λ during a run.
+values and loads are given at load factor λ = 1 and scaled by λ during a run.  A component can be
+prescribed only once (a second, different value raises ValueError) and cannot also carry a load (the
+load would vanish into the reaction: :class:`~isofin_fx.problem.Problem` raises ValueError).
 
 Effect sets (design.md "Effects"):
 
@@ -23,6 +25,17 @@ EFFECTS = {"planar": (0, 1), "torsion-free": (0, 1, 2), "spatial": (0, 1, 2, 3),
 _COMP = {"x": 0, "y": 1, "z": 2, "twist": 3, "ux": 0, "uy": 1, "uz": 2}
 
 
+def _values(values, n, what):
+    """``values`` as n finite floats (a scalar is repeated); ValueError naming ``what`` otherwise."""
+    vals = np.asarray(values, float)
+    if vals.ndim > 1 or vals.size not in (1, n):
+        raise ValueError(f"{what}: expected a scalar or {n} values (one per component), got shape {vals.shape}")
+    vals = np.broadcast_to(vals.ravel(), (n,))
+    if not np.all(np.isfinite(vals)):
+        raise ValueError(f"{what} must be finite, got {vals.tolist()}")
+    return vals
+
+
 def _components(comps):
     out = []
     for c in comps:
@@ -37,12 +50,16 @@ def _components(comps):
 class EndMoment:
     """Moment M about a fixed axis at a patch end, conservative: Π_ext = −λ M θ with θ the rotation about
     ``axis`` of the end chord (node ``prev`` → node ``end``), which is the exact end tangent of an open
-    NURBS patch.  Its virtual work equals that of a follower couple scaled by the current arm."""
+    NURBS patch.  Its virtual work equals that of a follower couple scaled by the current arm.
+
+    ``angle`` is the last evaluated θ: the chord angle is unwrapped against it, so it carries the number of
+    turns (a history variable: store it with a state to restart from that state)."""
 
     end: int
     prev: int
     axis: np.ndarray
     M: float
+    angle: float = None
 
 
 @dataclass
@@ -64,10 +81,7 @@ class Scene:
     def fix(self, nodes, comps=(0, 1, 2, 3), values=None):
         """Prescribe components of nodes (0 by default, else ``values`` per component at λ = 1)."""
         comps = _components(comps)
-        vals = np.zeros(len(comps)) if values is None else np.broadcast_to(np.asarray(values, float),
-                                                                          (len(comps),))
-        if not np.all(np.isfinite(vals)):
-            raise ValueError("prescribed values must be finite")
+        vals = np.zeros(len(comps)) if values is None else _values(values, len(comps), "prescribed values")
         for node in np.atleast_1d(nodes):
             node = self._check_node(node)
             for c, v in zip(comps, vals):
@@ -81,15 +95,21 @@ class Scene:
         """Dead nodal load (forces for 0-2, a twist torque for 3) at λ = 1, added to existing loads."""
         node = self._check_node(node)
         comps = _components(comps)
-        vals = np.broadcast_to(np.asarray(values, float), (len(comps),))
-        if not np.all(np.isfinite(vals)):
-            raise ValueError("loads must be finite")
+        vals = _values(values, len(comps), "loads")
         for c, v in zip(comps, vals):
             self.forces[(node, c)] = self.forces.get((node, c), 0.0) + float(v)
 
+    def _patch_nodes(self, patch, end):
+        n = len(self.model.patches)
+        if not (isinstance(patch, (int, np.integer)) and 0 <= patch < n):
+            raise ValueError(f"patch {patch!r} does not exist (model has {n} patches)")
+        if end not in ("start", "end"):
+            raise ValueError(f"patch end must be 'start' or 'end', got {end!r}")
+        return self.model.patches[patch].nodes
+
     def clamp(self, patch, end="start"):
         """Clamp a patch end: translations of the end node and its neighbour, twist of the end node."""
-        nodes = self.model.patches[patch].nodes
+        nodes = self._patch_nodes(patch, end)
         e, nb = (nodes[0], nodes[1]) if end == "start" else (nodes[-1], nodes[-2])
         self.fix(e, (0, 1, 2, 3))
         self.fix(nb, (0, 1, 2))
@@ -100,7 +120,7 @@ class Scene:
 
     def end_moment(self, patch, M, axis=(0, 0, 1), end="end"):
         """Moment M about ``axis`` at a patch end (see :class:`EndMoment`)."""
-        nodes = self.model.patches[patch].nodes
+        nodes = self._patch_nodes(patch, end)
         axis = np.asarray(axis, float)
         if axis.shape != (3,) or not np.isfinite(M) or np.linalg.norm(axis) == 0:
             raise ValueError("end moment needs a finite M and a non-zero 3-vector axis")

@@ -36,7 +36,7 @@ class NewtonOptions:
     max_iter: int = 30
     max_cuts: int = 8
     growth: float = 2.0
-    predictor: bool = True  # secant extrapolation from the last two converged steps
+    predictor: bool = True  # secant extrapolation from the last two converged steps (if it lowers the energy)
     divergence: float = 1e8  # residual growth over the first iteration's that counts as divergence
     line_search: bool = False  # backtrack (halving, ≤ 6 times) while the update raises the total energy
 
@@ -85,14 +85,16 @@ def _converged(problem, out, du, U, U_prev, lam, it, opt):
     return np.abs(ri).max() / max(np.linalg.norm(fi), 1e-300) < 5e-3 and dd / max(dU, 1e-300) < 1e-2
 
 
-def newton(problem, U0, lam, opt, U_prev=None):
+def newton(problem, U0, lam, opt, U_prev=None, history=None):
     """Newton iterations at fixed λ from ``U0`` (prescribed values imposed first).
 
     Returns (U, out, iterations, residual norms, timings) or raises FloatingPointError on divergence.
+    The residual norms are appended to ``history`` (a list, if given) as they are computed, so that they
+    are known when the iterations fail.
     """
     U = problem.impose(U0, lam)
     U_prev = U0 if U_prev is None else U_prev
-    hist = []
+    hist = [] if history is None else history
     t = dict(kernel_assembly=0.0, solve=0.0)
     du = np.zeros(problem.n_dofs)
     for it in range(opt.max_iter + 1):
@@ -116,6 +118,19 @@ def newton(problem, U0, lam, opt, U_prev=None):
     raise FloatingPointError(f"no convergence in {opt.max_iter} iterations (residuals {hist[-3:]})")
 
 
+def _safeguarded(problem, secant, U_start, lam):
+    """The secant prediction, unless its total potential energy at λ exceeds that of the last converged
+    state (both with the prescribed values at λ): a secant of displacements stretches parts that rotate
+    (a roll-up under an end moment), and Newton then needs more iterations than from the last state."""
+    def energy(U):
+        try:
+            o = problem.evaluate(problem.impose(U, lam), lam, order=0)
+        except FloatingPointError:
+            return np.inf
+        return o["energy"].sum() + o["external"]
+    return secant if energy(secant) <= energy(U_start) else U_start
+
+
 def _line_search(problem, U, du, lam, out):
     """U + α du with the largest α ∈ {1, ½, …, 1/64} that does not raise the total potential energy."""
     u = problem.dofs(U)
@@ -134,42 +149,59 @@ def _line_search(problem, U, du, lam, out):
     return problem.nodal(u + du, U)
 
 
-def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None, lam0=0.0):
+def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None, lam0=0.0, history=None):
     """Load-stepping Newton from λ = ``lam0`` to ``lam_end`` in nominally ``n_steps`` equal steps.
 
     A failed step (no convergence, NaN, divergence, singular tangent) is retried with half the increment, at
     most ``options.max_cuts`` times in a row; after a success the increment grows by ``options.growth`` up to
     the nominal one; the last step lands exactly on ``lam_end``.  ``callback(result)`` is called with each
-    converged :class:`StepResult` before the next step starts (write results there).
+    converged :class:`StepResult` before the next step starts (write results there).  When a step fails
+    for good, :class:`ConvergenceError` reports the last converged step and λ, the residual norms of the
+    last attempt (``residuals``) and of every attempt (``attempts``), and a ``suggestion``.
 
-    Returns the list of StepResults (including the initial state as step 0).
+    ``history`` (restart): the StepResults of an earlier run to continue (from its step 0).  The run goes on
+    from the last (its U and λ replace ``U0``), numbers its steps on from there and takes the secant
+    predictor from the last two; ``n_steps`` and ``lam_end`` are those of the whole run (λ starts at the
+    history's first step), so the increments, and with them the answers, are the uninterrupted run's
+    (unless a cut-back was still being regrown when the history ended).
+
+    Returns the list of StepResults (including the initial state as step 0, or the history).
     """
     opt = options or NewtonOptions()
     if n_steps < 1:
         raise ValueError(f"n_steps must be >= 1, got {n_steps}")
     problem.check_supported()
-    U = np.zeros((problem.n_nodes, 4)) if U0 is None else np.array(U0, dtype=float)
-    out = problem.evaluate(problem.impose(U, lam0), lam0, order=1)
-    results = [StepResult(0, lam0, problem.impose(U, lam0), 0, [], out["energy"], out["external"],
-                          out["f_int"], 0.0)]
-    if callback:
-        callback(results[0])
+    prev = None
+    if history:
+        results = list(history)
+        lam0, prev = results[0].lam, (results[-2] if len(results) > 1 else None)
+    else:
+        U = np.zeros((problem.n_nodes, 4)) if U0 is None else np.array(U0, dtype=float)
+        out = problem.evaluate(problem.impose(U, lam0), lam0, order=1)
+        results = [StepResult(0, lam0, problem.impose(U, lam0), 0, [], out["energy"], out["external"],
+                              out["f_int"], 0.0)]
+        if callback:
+            callback(results[0])
     dl_max = (lam_end - lam0) / n_steps
-    dl, lam, cuts, prev = dl_max, lam0, 0, None
+    dl, lam, cuts, attempts = dl_max, results[-1].lam, 0, []
     while (lam_end - lam) * np.sign(dl_max) > 1e-14 * abs(lam_end - lam0):
         step = dl if abs(lam_end - lam) > abs(dl) * (1 + 1e-12) else lam_end - lam
         t0 = time.perf_counter()
         U_start = results[-1].U
         guess = U_start
         if opt.predictor and prev is not None:
-            guess = U_start + (step / (results[-1].lam - prev.lam)) * (U_start - prev.U)
+            guess = _safeguarded(problem, U_start + (step / (results[-1].lam - prev.lam)) * (U_start - prev.U),
+                                 U_start, lam + step)
+        attempt = []
         try:
-            Un, out, its, hist, tim = newton(problem, guess, lam + step, opt, U_start)
+            Un, out, its, hist, tim = newton(problem, guess, lam + step, opt, U_start, history=attempt)
         except FloatingPointError as err:
             cuts += 1
+            attempts.append(dict(attempted_lambda=lam + step, error=str(err), residuals=attempt))
             if cuts > opt.max_cuts:
-                report = dict(last_converged_lambda=lam, attempted_lambda=lam + step, error=str(err),
-                              cut_backs=cuts - 1,
+                report = dict(last_converged_lambda=lam, last_converged_step=results[-1].step,
+                              attempted_lambda=lam + step, error=str(err), cut_backs=cuts - 1,
+                              residuals=attempt, attempts=attempts,
                               suggestion="use more load steps, displacement or arc-length control, "
                                          "or check supports (a free rigid-body mode makes the tangent singular)")
                 raise ConvergenceError(f"step to lambda={lam + step:.6g} failed after {cuts - 1} cut-backs: "
@@ -177,7 +209,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
             dl = step / 2
             continue
         lam += step
-        cuts = 0
+        cuts, attempts = 0, []
         prev = results[-1]
         res = StepResult(len(results), lam, Un, its, hist, out["energy"], out["external"], out["f_int"],
                          time.perf_counter() - t0, tim)
@@ -214,6 +246,7 @@ def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf
     while len(results) <= n_steps and lam < lam_max:
         t0 = time.perf_counter()
         u0 = problem.dofs(results[-1].U)
+        hist = []
         try:
             out = problem.evaluate(results[-1].U, lam, order=2)
             ut = problem.solve_linear(q)
@@ -222,7 +255,6 @@ def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf
             du = dlam * ut
             lam_k = lam + dlam
             u = u0 + du
-            hist = []
             corr = du
             for it in range(opt.max_iter + 1):
                 Uk = problem.nodal(u, results[-1].U)
@@ -252,7 +284,9 @@ def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf
             cuts += 1
             if cuts > opt.max_cuts:
                 raise ConvergenceError(f"arc-length step failed after {cuts - 1} cut-backs: {err}",
-                                       dict(last_converged_lambda=lam, error=str(err))) from err
+                                       dict(last_converged_lambda=lam, last_converged_step=results[-1].step,
+                                            error=str(err), residuals=hist,
+                                            suggestion="use a smaller arc length ds")) from err
             dsk /= 2
             continue
         cuts = 0
