@@ -33,11 +33,15 @@ reference with relative errors; Newton iterations, DOFs, wall time.
 
 Output (in ``--out``, default ``out/arch``)
 -------------------------------------------
-``arch.xdmf``: deformed arch per step (t = load factor); ``path.csv`` and ``path.png``: λ against the
-crown deflection v/R with the reference points; ``deformed.png``: the arch at every 10th step and the
-last, coloured by |displacement|; ``summary.json``: the key numbers.
+Written while the run goes, each step before the next starts (:class:`isofin_fx.report.RunWriter`):
+``arch.xdmf``: deformed arch per step (t = load factor); ``arch.csv``: λ, iterations, energies and the
+crown deflection per step; ``arch.checkpoint/``: the full state of every step.  After the run:
+``path.csv`` and ``path.png``: λ against the crown deflection v/R with the reference points;
+``deformed.png``: the arch at every 10th step and the last, coloured by |displacement|; ``summary.json``:
+the key numbers.
 
-Run it with ``python demos/demo_arch.py --out /tmp/arch``.
+Run it with ``python demos/demo_arch.py --out /tmp/arch``; ``--restart`` continues an interrupted run from
+its checkpoint.
 """
 import argparse
 import time
@@ -56,12 +60,22 @@ parser.add_argument("--out", type=Path, default=Path("out/arch"), help="output d
 parser.add_argument("--degree", type=int, default=6, help="polynomial degree p of both patches")
 parser.add_argument("--elements", type=int, default=16, help="elements per patch")
 parser.add_argument("--steps", type=int, default=59, help="displacement steps to v = 1.18 R")
+parser.add_argument("--restart", action="store_true", help="continue from the checkpoint in --out")
 args = parser.parse_args()
 
 t_start = time.perf_counter()
 R = 100.0
 V_LIMIT, U_LIMIT = 1.1373, 0.6114  # [C] crown displacement / R at the limit point (down, towards the hinge)
-run = run_arch(n_steps=args.steps, degree=args.degree, n_elements=args.elements)
+
+
+def crown_row(problem, step):
+    """CSV columns of a step: the crown displacement / R."""
+    crown = next(n for (n, c), v in problem.scene.prescribed.items() if c == 1 and v != 0)
+    return dict(v_R=-step.U[crown, 1] / R, u_R=step.U[crown, 0] / R)
+
+
+writer = report.RunWriter(args.out, "arch", row=crown_row, restart=args.restart)
+run = run_arch(n_steps=args.steps, degree=args.degree, n_elements=args.elements, writer=writer)
 pb, results = run["problem"], run["results"]
 crown = next(n for (n, c), v in pb.scene.prescribed.items() if c == 1 and v != 0)  # the driven node
 v, lam = np.array(run["v"]), np.array(run["lam"])
@@ -85,7 +99,6 @@ comparison = report.compare(
 
 # output
 out = args.out
-report.write_series(out / "arch.xdmf", pb.scene.model, results)
 report.write_table(out / "path.csv", ["step", "load_factor", "v_R", "u_R", "lambda", "newton_iterations"],
                    [dict(step=s.step, load_factor=s.lam, v_R=v[k], u_R=u_crown[k], **{"lambda": lam[k]},
                          newton_iterations=s.iterations) for k, s in enumerate(results)])
@@ -112,4 +125,4 @@ summary = dict(
     arch=dict(R=R, opening_deg=215.0, EI=1e6, EA=1e8, supports="left clamped, right hinged",
               control="crown displacement, v = 1.18 R at load factor 1"))
 write_json(out / "summary.json", summary)
-print(f"\nwrote {out}/: arch.xdmf, path.csv, path.png, deformed.png, summary.json ({summary['wall_time_s']:.1f} s)")
+print(f"\nwrote {out}/: arch.xdmf (and .csv, .checkpoint/), path.csv, path.png, deformed.png, summary.json ({summary['wall_time_s']:.1f} s)")

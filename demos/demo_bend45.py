@@ -34,12 +34,16 @@ the paper's values, and whether they lie in the literature range; Newton iterati
 
 Output (in ``--out``, default ``out/bend45``)
 ---------------------------------------------
+Written while the run goes, each step before the next starts (:class:`isofin_fx.report.RunWriter`):
 ``single_patch.xdmf``, ``two_patches.xdmf``: deformed beam per load step (t = load factor);
+``single_patch.csv``, ``two_patches.csv``: λ, iterations, energies, tip displacement per step;
+``single_patch.checkpoint/``, ``two_patches.checkpoint/``: the full state of every step.  After the run:
 ``tip.csv`` and ``tip.png``: tip displacement components against P with the [C] points;
 ``deformed.png``: the single patch at every load step, coloured by |displacement|;
 ``summary.json``: the key numbers.
 
-Run it with ``python demos/demo_bend45.py --out /tmp/bend45``.
+Run it with ``python demos/demo_bend45.py --out /tmp/bend45``; ``--restart`` continues an interrupted
+run from its checkpoints.
 """
 import argparse
 import time
@@ -58,6 +62,7 @@ parser.add_argument("--degree", type=int, default=6, help="polynomial degree p o
 parser.add_argument("--elements", type=int, default=16, help="elements per patch")
 parser.add_argument("--steps", type=int, default=6, help="load steps to P = 600")
 parser.add_argument("--strip-factor", type=float, default=100.0, help="bending-strip stiffness factor")
+parser.add_argument("--restart", action="store_true", help="continue from the checkpoints in --out")
 args = parser.parse_args()
 
 t_start = time.perf_counter()
@@ -67,9 +72,18 @@ CONTINUUM_PATH = {300.0: [-7.0440, -11.9305, 40.1894], 450.0: [-10.7806, -18.470
 PAPER = np.array([-13.74, -23.55, 53.56])  # [P]
 variants = {"single_patch": dict(patches=1), "two_patches": dict(patches=2, strip_factor=args.strip_factor)}
 
+
+
+def tip_row(problem, step):
+    """CSV columns of a step: the tip displacement."""
+    tip = next(iter(problem.scene.forces))[0]
+    return dict(zip(("u_x", "u_y", "u_z"), step.U[tip, :3]))
+
+
 runs, tables, summary = {}, [], {}
 for name, kw in variants.items():
-    run = run_bend45(n_steps=args.steps, degree=args.degree, n_elements=args.elements, **kw)
+    writer = report.RunWriter(args.out, name, row=tip_row, restart=args.restart)
+    run = run_bend45(n_steps=args.steps, degree=args.degree, n_elements=args.elements, writer=writer, **kw)
     runs[name] = run
     scene = run["problem"].scene
     tip = next(iter(scene.forces))[0]  # the loaded node
@@ -110,8 +124,6 @@ for k, c in enumerate("xyz"):
 
 # output
 out = args.out
-for name, run in runs.items():
-    report.write_series(out / f"{name}.xdmf", run["problem"].scene.model, run["results"])
 report.write_table(out / "tip.csv", list(tables[0]), tables)
 P_ref = np.array(list(CONTINUUM_PATH))
 u_ref = np.array(list(CONTINUUM_PATH.values()))
@@ -129,5 +141,5 @@ report.render_deformed(out / "deformed.png", [(single["problem"].scene.model, s.
 summary.update(beam=dict(R=100.0, angle_deg=45.0, section="1x1, J = 1/6", E=1e7, nu=0.0, load="dead, +z"),
                wall_time_s=time.perf_counter() - t_start)
 write_json(out / "summary.json", summary)
-print(f"\nwrote {out}/: single_patch.xdmf, two_patches.xdmf, tip.csv, tip.png, deformed.png, summary.json "
+print(f"\nwrote {out}/: single_patch.xdmf, two_patches.xdmf (and .csv, .checkpoint/), tip.csv, tip.png, deformed.png, summary.json "
       f"({summary['wall_time_s']:.1f} s)")

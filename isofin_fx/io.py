@@ -4,7 +4,10 @@ XDMF layout: one linear interval mesh in 3D (the sampled polyline), then per ``w
 every field: point fields as P1 functions (scalars, or 3-component vectors), cell fields as DG0 functions.
 dolfinx reorders points and cells; the fields are mapped through the mesh's input indices, so the values
 land on the points/segments the caller gave.  The file is closed after every step (reopened in append mode
-for the next one), so the XDMF and HDF5 files on disk are complete after each finished step.
+for the next one), so the XDMF and HDF5 files on disk are complete after each finished step.  A step is
+written into a copy of the XDMF file in a staging directory (``.<name>.stage/``, where a link points to the
+HDF5 file) and the copy then renamed onto the file, so a run killed while writing keeps a valid XDMF file
+listing every finished step (the HDF5 file only grows: the datasets of finished steps stay intact).
 """
 from __future__ import annotations
 
@@ -12,6 +15,7 @@ import csv
 import json
 import math
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -91,6 +95,13 @@ class XDMFSeries:
         f = _dolfinx.xdmf_open(comm, str(self.path), "w")
         _dolfinx.xdmf_write_mesh(f, self._mesh)
         f.close()
+        self._stage = self.path.parent / f".{self.path.stem}.stage"
+        if comm.rank == 0:
+            self._stage.mkdir(exist_ok=True)
+            link = self._stage / self.path.with_suffix(".h5").name
+            if not link.is_symlink():
+                link.symlink_to(Path("..") / link.name)
+        comm.barrier()
 
     def _space(self, kind):
         if kind not in self._spaces:
@@ -133,7 +144,11 @@ class XDMFSeries:
         if self._closed:
             raise ValueError(f"XDMFSeries {str(self.path)!r} is closed")
         fields = _on_root(self.comm, self._check_fields, point_fields or {}, cell_fields or {}, share=True)
-        f = _dolfinx.xdmf_open(self.comm, str(self.path), "a")
+        staged = self._stage / self.path.name
+        if self.comm.rank == 0:
+            shutil.copyfile(self.path, staged)
+        self.comm.barrier()
+        f = _dolfinx.xdmf_open(self.comm, str(staged), "a")
         try:
             for name, (kind, value) in fields.items():
                 V, inputs = self._space(kind)
@@ -144,6 +159,9 @@ class XDMFSeries:
                 _dolfinx.xdmf_write_function(f, u, t)
         finally:
             f.close()
+        if self.comm.rank == 0:
+            os.replace(staged, self.path)
+        self.comm.barrier()
 
     def close(self) -> None:
         """Mark the series finished (every step is already on disk)."""

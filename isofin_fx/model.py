@@ -155,7 +155,11 @@ def _control_point_tangents(curve):
     """Unit tangent of a curve at the Greville abscissa of each control point, (n, 3)."""
     u = nurbs.greville(curve.knots, curve.degree)
     d = evaluate(curve, u, nder=1)[:, 1]
-    return d / np.linalg.norm(d, axis=1, keepdims=True)
+    n = np.linalg.norm(d, axis=1, keepdims=True)
+    if np.any(n <= 1e-14 * max(1.0, np.abs(curve.points).max())):
+        raise ValueError("degenerate parametrisation: the curve's tangent vanishes at a control point "
+                         "(coincident control points?)")
+    return d / n
 
 
 def patch_triad(T0):

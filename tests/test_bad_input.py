@@ -1,9 +1,15 @@
-"""Bad input fails with a ValueError (or OSError for files) whose message names the problem."""
+"""Bad input fails with a ValueError (FileNotFoundError / OSError for files) whose message names the problem.
+
+Decisions: a DOF prescribed twice with different values, and a load on a prescribed DOF (it would vanish
+into the reaction) are contradictory supports (ValueError); prescribing the same value twice is allowed.
+"""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from isofin_fx import benchmarks as B
-from isofin_fx import curves, io, network
+from isofin_fx import boxload, curves, io, network, report
 from isofin_fx.model import Material, Model, Section, circular_section
 from isofin_fx.problem import Problem
 from isofin_fx.scene import Scene
@@ -52,7 +58,83 @@ CASES = {
     "corrupt network file": (lambda: network.load(_corrupt()), "format|corrupt|not|invalid"),
     "bad polyline shape": (lambda: io.XDMFSeries("/tmp/isofin_bad.xdmf", np.zeros((3, 2)), np.array([[0, 1]])),
                            "points|shape"),
+    "zero-length line": (lambda: curves.line([0.2, 0, 0], [0.2, 0, 0]), "coincide"),
+    "zero-length beam": (lambda: _degenerate_beam(), "degenerate parametrisation"),
+    "duplicate network nodes": (lambda: network.FibreNetwork(np.array([[0, 0, 0], [.5, .5, .5], [.5, .5, .5], [1, 1, 1.]]),
+                                                             np.array([[0, 1], [2, 3]])), "coincident nodes"),
+    "duplicate fibres": (lambda: network.FibreNetwork(np.array([[0, 0, 0], [.5, .5, .5]]), np.array([[0, 1], [1, 0]])),
+                         "duplicate fibres"),
+    "network nodes shape": (lambda: network.FibreNetwork(np.zeros((2, 2)), np.array([[0, 1]])), r"shape \(n, 3\)"),
+    "volume fraction <= 0": (lambda: network.radius_from_volume_fraction(network.load(_mesh()), 0.0), "fraction"),
+    "prescribed value count": (lambda: Scene(_beam()[0]).fix(0, (0, 1), values=[1, 2, 3]), "prescribed values.*2 values"),
+    "load value count": (lambda: Scene(_beam()[0]).load(0, (0, 1), [1, 2, 3]), "loads.*2 values"),
+    "NaN load": (lambda: Scene(_beam()[0]).load(0, (1,), np.nan), "loads must be finite"),
+    "load on a prescribed DOF": (lambda: _load_on_support(), "contradictory supports: a load on node 0 component 1"),
+    "wrong state shape": (lambda: solve(_clamped(), U0=np.zeros((3, 4))), r"shape \(n_nodes, 4\)"),
+    "moment on a missing patch": (lambda: Scene(_beam()[0]).end_moment(5, 1.0), "patch 5 does not exist"),
+    "unknown patch end": (lambda: Scene(_beam()[0]).clamp(0, "middle"), "'start' or 'end'"),
+    "unknown box face": (lambda: boxload.face_nodes(np.zeros((2, 3)), np.zeros(3), np.ones(3), "x2"), "unknown face 'x2'"),
+    "unknown box mode": (lambda: boxload.box_scene(_network_with_loose_piece(), mode="TWIST"),
+                         "unknown box boundary-condition mode 'TWIST'"),
+    "corrupt .mat file": (lambda: network.load_mat(_garbage(".mat")), "not a readable MATLAB"),
+    ".mat without Segment": (lambda: network.load_mat(_savemat({"X": np.zeros(3)})), "no 'Segment'"),
+    ".mat Segment shape": (lambda: network.load_mat(_savemat({"Segment": np.zeros((3, 5))})), r"shape \(n, 6\)"),
+    "wrong .npz keys": (lambda: network.load(_savez(a=np.zeros(3))), "corrupt network file: keys"),
+    "checkpoint state shape": (lambda: io.Checkpoint(_tmpdir()).write(0, 0.0, np.zeros((3, 3))), r"\(n_nodes, 4\)"),
 }
+
+FILE_CASES = {
+    "missing network file": (lambda: network.load("/nonexistent/net.npz"), FileNotFoundError, "no such network file"),
+    "missing .mat file": (lambda: network.load_mat("/nonexistent/net.mat"), FileNotFoundError, "no such .mat"),
+    "empty checkpoint": (lambda: io.read_checkpoint(_tmpdir()), FileNotFoundError, "holds no steps"),
+    "missing checkpoint": (lambda: io.read_checkpoint("/nonexistent/ck"), FileNotFoundError, "no checkpoint directory"),
+}
+
+
+def _degenerate_beam():
+    m = Model()
+    m.add_patch(curves.Curve(2, K2, np.full((3, 3), 0.3)), circular_section(0.01), Material(1.0))
+    return Problem(Scene(m))
+
+
+def _clamped():
+    m, n = _beam()
+    s = Scene(m)
+    s.clamp(0)
+    s.load(n[-1], (1,), 1e-9)
+    return Problem(s)
+
+
+def _load_on_support():
+    m, n = _beam()
+    s = Scene(m)
+    s.clamp(0)
+    s.load(n[0], (1,), 1.0)
+    return Problem(s)
+
+
+def _tmpdir():
+    import tempfile
+    return tempfile.mkdtemp()
+
+
+def _garbage(suffix):
+    path = Path(_tmpdir()) / f"garbage{suffix}"
+    path.write_bytes(b"this is not a file of that kind" * 4)
+    return path
+
+
+def _savemat(arrays):
+    import scipy.io
+    path = Path(_tmpdir()) / "net.mat"
+    scipy.io.savemat(path, arrays)
+    return path
+
+
+def _savez(**arrays):
+    path = Path(_tmpdir()) / "net.npz"
+    np.savez(path, **arrays)
+    return path
 
 
 def _shared_far():
@@ -61,7 +143,6 @@ def _shared_far():
 
 
 def _mesh():
-    from pathlib import Path
     return Path(__file__).parents[1] / "meshes" / "voronoi60_seed1.npz"
 
 
@@ -77,6 +158,13 @@ def _corrupt(tmp=[]):
 def test_bad_input_raises_named_error(case):
     fn, pattern = CASES[case]
     with pytest.raises(ValueError, match=pattern):
+        fn()
+
+
+@pytest.mark.parametrize("case", list(FILE_CASES))
+def test_bad_file_raises_named_error(case):
+    fn, exc, pattern = FILE_CASES[case]
+    with pytest.raises(exc, match=pattern):
         fn()
 
 
@@ -109,8 +197,35 @@ def test_unsupported_piece_of_two_is_named():
         Problem(s).check_supported()
 
 
-def test_unwritable_output_directory(tmp_path):
+@pytest.mark.parametrize("writer", ["StepTable", "XDMFSeries", "write_json", "Checkpoint", "write_series",
+                                    "RunWriter"])
+def test_unwritable_output_directory(tmp_path, writer):
+    """A regular file where the output directory should be: OSError naming the directory."""
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    with pytest.raises(OSError, match="file"):
-        io.StepTable(blocker / "sub" / "steps.csv", ["a"])
+    out = blocker / "sub"
+    m = _beam()[0]
+    make = {"StepTable": lambda: io.StepTable(out / "steps.csv", ["a"]),
+            "XDMFSeries": lambda: io.XDMFSeries(out / "a.xdmf", np.eye(3), np.array([[0, 1]])),
+            "write_json": lambda: io.write_json(out / "a.json", {}),
+            "Checkpoint": lambda: io.Checkpoint(out / "ck"),
+            "write_series": lambda: report.write_series(out / "a.xdmf", m, []),
+            "RunWriter": lambda: report.RunWriter(out, "run").start(_clamped())}
+    with pytest.raises(OSError, match="cannot create output directory.*file/sub"):
+        make[writer]()
+
+
+def _network_with_loose_piece():
+    """Fibre 0 spans the box from x0 to x1; fibres 1-2 hang from one node on the free face z0."""
+    from isofin_fx import junctions
+
+    nodes = np.array([[0.0, 0.5, 0.5], [1.0, 0.5, 0.5], [0.4, 0.2, 0.0], [0.5, 0.3, 0.3], [0.6, 0.4, 0.35]])
+    net = network.FibreNetwork(nodes, np.array([[0, 1], [2, 3], [3, 4]]), radius=0.01)
+    return junctions.build_model(net, degree=3, h=0.2)
+
+
+def test_unsupported_network_piece():
+    """A network piece that uniaxial box loading (x faces) does not hold: with unsupported="raise",
+    box_scene names its fibres instead of letting the tangent go singular."""
+    with pytest.raises(ValueError, match=r"UAX: 2 fibres form part.*free rigid motion.*\[1, 2\]"):
+        boxload.box_scene(_network_with_loose_piece(), mode="UAX", unsupported="raise")

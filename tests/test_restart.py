@@ -1,0 +1,169 @@
+"""Nothing is lost: every converged step is on disk (checkpoint, CSV, XDMF) before the next starts, a killed
+run keeps them, a restart from the last one repeats the uninterrupted run, and a failed run reports why."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_io import read_h5, xdmf_datasets
+
+from isofin_fx import benchmarks as B
+from isofin_fx import io, report
+from isofin_fx.problem import Problem
+from isofin_fx.solvers import ConvergenceError, NewtonOptions, solve
+
+ROOT = Path(__file__).parents[1]
+
+
+def test_checkpoint_round_trip(tmp_path):
+    """Every array comes back bit for bit; the last step is the default; a new Checkpoint drops the steps
+    after first_step (left from an earlier run) and no temporary file stays behind."""
+    rng = np.random.default_rng(1)
+    ck = io.Checkpoint(tmp_path / "ck")
+    states = [rng.standard_normal((5, 4)) for _ in range(3)]
+    for k, U in enumerate(states):
+        ck.write(k, 0.1 * k, U, residuals=rng.random(k + 1))
+    assert io.checkpoint_steps(tmp_path / "ck") == [0, 1, 2]
+    last = io.read_checkpoint(tmp_path / "ck")
+    assert last["step"] == 2 and last["lam"] == 0.2 and np.array_equal(last["U"], states[2])
+    assert np.array_equal(io.read_checkpoint(tmp_path / "ck", 1)["U"], states[1])
+    io.Checkpoint(tmp_path / "ck", first_step=1)
+    assert io.checkpoint_steps(tmp_path / "ck") == [0, 1]
+    assert sorted(p.name for p in (tmp_path / "ck").iterdir()) == ["step_000000.npz", "step_000001.npz"]
+    with pytest.raises(FileNotFoundError, match="no step 7"):
+        io.read_checkpoint(tmp_path / "ck", 7)
+
+
+def _mainspring(turns=1.0, n_elements=6):
+    return Problem(B.mainspring_scene(degree=6, n_elements=n_elements, radius=1e-3, turns=turns))
+
+
+def tip_row(problem, step):
+    end = problem.scene.moments[0].end
+    x = problem.scene.model.X[end] + step.U[end, :3]
+    return dict(tip_x=x[0], tip_y=x[1])
+
+
+class Killed(Exception):
+    pass
+
+
+@pytest.mark.parametrize("kill_after", [1, 5])
+def test_restart_repeats_uninterrupted_run(tmp_path, kill_after):
+    """Roll-up to 1.5 turns in 12 steps, cut off after step 1 or 5 (past half a turn, so the end moment's
+    turn count must come back from the checkpoint) and restarted in a fresh problem: every later step equals
+    the uninterrupted run's to 1e-10 relative (the same increments and secant predictor: in fact bit for bit
+    on one rank), including the external potential −λMθ, and the restarted run's CSV and XDMF hold all 13
+    steps."""
+    full = solve(_mainspring(1.5), n_steps=12)
+
+    pb = _mainspring(1.5)
+    writer = report.RunWriter(tmp_path, "ms", row=tip_row)
+
+    def cut_off(result):
+        writer(result)
+        if result.step == kill_after:
+            raise Killed
+
+    with pytest.raises(Killed):
+        solve(pb, n_steps=12, callback=cut_off, history=writer.start(pb))
+
+    pb2 = _mainspring(1.5)
+    writer2 = report.RunWriter(tmp_path, "ms", row=tip_row, restart=True)
+    history = writer2.start(pb2)
+    assert len(history) == kill_after + 1
+    again = solve(pb2, n_steps=12, callback=writer2, history=history)
+    assert [r.step for r in again] == list(range(13))
+    for a, b in zip(full, again):
+        assert b.lam == pytest.approx(a.lam, rel=1e-14)
+        assert np.abs(b.U - a.U).max() <= 1e-10 * np.abs(a.U).max() + 1e-300
+        assert b.external == pytest.approx(a.external, rel=1e-10, abs=1e-300)
+        assert b.iterations == a.iterations
+    rows = io.read_csv(tmp_path / "ms.csv")
+    assert list(rows["step"]) == list(range(13))
+    assert np.allclose(rows["lam"], [r.lam for r in full], rtol=1e-14, atol=0)
+    end = pb2.scene.moments[0].end
+    assert np.abs(rows["tip_x"] - [pb2.scene.model.X[end, 0] + r.U[end, 0] for r in full]).max() <= 1e-12
+    assert len(xdmf_datasets(tmp_path / "ms.xdmf")["displacement"]) == 13
+
+
+def test_failed_run_reports_and_keeps_its_steps(tmp_path):
+    """The arch under a dead crown load beyond its limit load (λ_cr = 8.973) by load control: the step past
+    the limit cannot converge after every cut-back.  ConvergenceError reports the last converged step and λ
+    (below the limit), the residual history of the failed attempts and a suggestion; every converged step is
+    in the checkpoint and the CSV, with the same λ."""
+    s, crown = B.arch_scene()
+    s.prescribed.pop((crown, 1))
+    s.load(crown, (1,), -1e6 / 100.0**2)
+    pb = Problem(s)
+    writer = report.RunWriter(tmp_path, "arch")
+    opts = NewtonOptions(max_cuts=3, max_iter=15)
+    with pytest.raises(ConvergenceError, match="failed after 3 cut-backs") as err:
+        solve(pb, n_steps=10, lam_end=10.0, options=opts, callback=writer, history=writer.start(pb))
+    rep = err.value.report
+    assert 8.5 < rep["last_converged_lambda"] < B.ARCH_LIMIT < rep["attempted_lambda"] + 0.01
+    assert len(rep["residuals"]) == opts.max_iter + 1 and all(np.isfinite(rep["residuals"]))
+    assert len(rep["attempts"]) == opts.max_cuts + 1 and "arc-length" in rep["suggestion"]
+    steps = io.checkpoint_steps(tmp_path / "arch.checkpoint")
+    assert steps == list(range(rep["last_converged_step"] + 1))
+    rows = io.read_csv(tmp_path / "arch.csv")
+    assert list(rows["step"]) == steps and rows["lam"][-1] == rep["last_converged_lambda"]
+    assert io.read_checkpoint(tmp_path / "arch.checkpoint")["lam"] == rep["last_converged_lambda"]
+
+
+def _rows_on_disk(path):
+    try:
+        return path.read_text().count("\n") - 1
+    except FileNotFoundError:
+        return 0
+
+
+def _sorted_rows(a):
+    return a[np.lexsort(a.T[::-1])]
+
+
+def test_killed_demo_keeps_every_finished_step(tmp_path):
+    """demo_mainspring.py with 400 load steps in a subprocess, SIGKILLed once ≥ 3 steps are in its CSV (and
+    a little later, at an arbitrary point of a step).  Every step in the CSV is in the checkpoint and the
+    XDMF file (at most one more: the kill fell between writing the state and the CSV row), with the same λ;
+    the checkpointed U reproduces the CSV tip position and the XDMF displacement field to 1e-12."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    cmd = [sys.executable, str(ROOT / "demos" / "demo_mainspring.py"), "--out", str(tmp_path), "--steps", "400",
+           "--elements", "6"]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    csv = tmp_path / "single_patch.csv"
+    try:
+        deadline = time.monotonic() + 300
+        while _rows_on_disk(csv) < 4:  # steps 0..3
+            assert proc.poll() is None, f"demo ended early: {proc.stderr.read()}"
+            assert time.monotonic() < deadline, "demo wrote no steps in 300 s"
+            time.sleep(0.02)
+        time.sleep(np.random.default_rng().uniform(0.0, 0.5))
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.communicate()
+    assert proc.returncode == -signal.SIGKILL
+
+    rows = io.read_csv(csv)
+    n = len(rows["step"])
+    assert n >= 4 and list(rows["step"]) == list(range(n))
+    ck = tmp_path / "single_patch.checkpoint"
+    steps = io.checkpoint_steps(ck)
+    assert steps == list(range(len(steps))) and n <= len(steps) <= n + 1
+    xdmf = xdmf_datasets(tmp_path / "single_patch.xdmf")["displacement"]
+    assert n <= len(xdmf) <= len(steps)
+    fields = read_h5(tmp_path, tmp_path / "single_patch.h5", [item for _, item in xdmf[:n]])
+
+    model = B.mainspring_scene(degree=6, n_elements=6, radius=1e-3).model
+    _, _, basis, _ = io.sample_model(model)
+    end = model.patches[0].nodes[-1]
+    for k in range(n):
+        c = io.read_checkpoint(ck, k)
+        assert c["lam"] == rows["lam"][k] and xdmf[k][0] == pytest.approx(c["lam"], rel=1e-12, abs=1e-300)
+        tip = model.X[end] + c["U"][end, :3]
+        assert abs(tip[0] - rows["tip_x"][k]) <= 1e-12 and abs(tip[1] - rows["tip_y"][k]) <= 1e-12
+        assert np.abs(_sorted_rows(fields[k]) - _sorted_rows(basis @ c["U"][:, :3])).max() <= 1e-12
