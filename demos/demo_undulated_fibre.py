@@ -44,14 +44,17 @@ iterations, DOFs, wall time.
 
 Output (in ``--out``, default ``out/undulated_fibre``)
 ------------------------------------------------------
+Written while the run goes, each step before the next starts (:class:`isofin_fx.report.RunWriter`):
 ``planar.xdmf``, ``in_phase.xdmf``, ``phase_shifted.xdmf``: deformed fibre per step (t = load factor,
-δ/L = 0.5 t); ``response.csv``: F/EA and energy fractions against δ/L; ``force.png``: F/EA against δ/L
+δ/L = 0.5 t); ``planar.csv`` etc.: λ, iterations, energies and F/EA per step; ``planar.checkpoint/`` etc.:
+the full state of every step.  After the run: ``response.csv``: F/EA and energy fractions against δ/L; ``force.png``: F/EA against δ/L
 (log scale) with the asymptotes; ``energy_fractions.png``: the energy fractions against δ/L (log scale);
 ``deformed.png``: each variant unloaded and at the last step, side by side (turned 30° about x so that no
 curve is seen edge-on), coloured by |displacement|;
 ``summary.json``: the key numbers.
 
-Run it with ``python demos/demo_undulated_fibre.py --out /tmp/undulated``.
+Run it with ``python demos/demo_undulated_fibre.py --out /tmp/undulated``; ``--restart`` continues an
+interrupted run from its checkpoints.
 """
 import argparse
 import time
@@ -71,6 +74,7 @@ parser.add_argument("--amplitude", type=float, default=0.1, help="undulation amp
 parser.add_argument("--elements", type=int, default=64, help="elements of the fibre patch")
 parser.add_argument("--steps", type=int, default=50, help="displacement steps to the final strain")
 parser.add_argument("--max-strain", type=float, default=0.5, help="final end displacement delta/L")
+parser.add_argument("--restart", action="store_true", help="continue from the checkpoints in --out")
 args = parser.parse_args()
 
 t_start = time.perf_counter()
@@ -81,10 +85,20 @@ variants = {"planar": dict(plane="xy"), "in_phase": dict(plane="xyz", phase_z=0.
             "phase_shifted": dict(plane="xyz", phase_z=0.25)}
 TERMS = ("membrane", "bending", "torsion")
 
+
+
+def force_row(problem, step):
+    """CSV column of a step: the end force F/EA (the reaction at the displaced end)."""
+    tip = next(n for (n, c), v in problem.scene.prescribed.items() if c == 0 and v != 0)
+    pt = problem.scene.model.patches[0]
+    return dict(F_EA=problem.reactions(step.f_int, [tip])[0] / (pt.material.E * pt.section.A))
+
+
 runs, tables, summary, rows = {}, [], {}, []
 for name, kw in variants.items():
     curve = undulated_curve(L=L, amplitude=args.amplitude, periods=args.periods, n_elements=args.elements, **kw)
-    run = run_undulated(max_strain=args.max_strain, n_steps=args.steps, curve=curve, radius=r)
+    writer = report.RunWriter(args.out, name, row=force_row, restart=args.restart)
+    run = run_undulated(max_strain=args.max_strain, n_steps=args.steps, curve=curve, radius=r, writer=writer)
     runs[name] = run
     u = np.linspace(curve.knots[0], curve.knots[-1], 20001)
     L_arc = np.trapz(np.linalg.norm(curves.evaluate(curve, u, 1)[:, 1], axis=1), u)
@@ -119,8 +133,6 @@ summary["comparison"] = report.compare(rows, title="Initial slope d(F/EA)/d(delt
 
 # output
 out = args.out
-for name, run in runs.items():
-    report.write_series(out / f"{name}.xdmf", run["problem"].scene.model, run["results"])
 report.write_table(out / "response.csv", list(tables[0]), tables)
 force, fractions = {}, {}
 for name, run in runs.items():
@@ -151,5 +163,5 @@ summary.update(fibre=dict(L=L, radius=r, E=1e6, nu=0.2, degree=5),
                period_note="the paper does not state the single fibre's period; n = --periods (default 1)",
                wall_time_s=time.perf_counter() - t_start)
 write_json(out / "summary.json", summary)
-print(f"\nwrote {out}/: planar.xdmf, in_phase.xdmf, phase_shifted.xdmf, response.csv, force.png, "
-      f"energy_fractions.png, deformed.png, summary.json ({summary['wall_time_s']:.1f} s)")
+print(f"\nwrote {out}/: planar.xdmf, in_phase.xdmf, phase_shifted.xdmf (and .csv, .checkpoint/), response.csv, "
+      f"force.png, energy_fractions.png, deformed.png, summary.json ({summary['wall_time_s']:.1f} s)")

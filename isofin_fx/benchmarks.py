@@ -262,7 +262,7 @@ def undulated_scene(curve, radius=1e-3, E=1e6, nu=0.2):
     return s, int(n[-1])
 
 
-def run_undulated(max_strain=0.5, n_steps=50, curve=None, radius=1e-3, callback=None):
+def run_undulated(max_strain=0.5, n_steps=50, curve=None, radius=1e-3, writer=None):
     """Load–displacement curve F/EA against δ/L to ``max_strain`` (displacement control of the loaded end),
     with the fibre's energy fractions per step, and the initial slope against the exact value."""
     curve = undulated_curve() if curve is None else curve
@@ -276,7 +276,7 @@ def run_undulated(max_strain=0.5, n_steps=50, curve=None, radius=1e-3, callback=
     # initial slope from a tiny first step of the same problem
     r1 = solve(pb, n_steps=1, lam_end=1e-5)[-1]
     slope = (pb.reactions(r1.f_int, [tip])[0] / EA) / (1e-5 * max_strain)
-    res = solve(pb, n_steps=n_steps, callback=callback)
+    res = _solve(pb, n_steps, writer=writer)
     F = np.array([pb.reactions(r.f_int, [tip])[0] / EA for r in res])
     fr = np.array([r.energy[1] / max(r.energy[1].sum(), 1e-300) for r in res])  # role "fibre"
     return dict(strain=[r.lam * max_strain for r in res], F_EA=F.tolist(), fractions=fr.tolist(),

@@ -1,5 +1,5 @@
-"""Output shared by the beam demos: XDMF series of a run, a picture of deformed beams, CSV tables and a
-printed comparison of computed against reference values.
+"""Output shared by the beam demos: the steps of a run (XDMF, CSV, checkpoint), a picture of deformed beams,
+CSV tables and a printed comparison of computed against reference values.
 
 Every function takes plain results (:class:`~isofin_fx.solvers.StepResult` lists, models, numbers), so a
 demo reads as: run a benchmark, then hand its results to these writers.  :class:`RunWriter` writes a run
@@ -15,24 +15,6 @@ from .io import Checkpoint, StepTable, XDMFSeries, checkpoint_steps, read_checkp
 from .plot import render_fibres
 from .solvers import StepResult
 
-
-def _write_step(xdmf, basis, cell_patch, result):
-    xdmf.write(float(result.lam), point_fields={"displacement": basis @ result.U[:, :3],
-                                                "twist": basis @ result.U[:, 3]},
-               cell_fields={"patch": cell_patch.astype(float)})
-
-
-def write_series(path, model, results, n_per_element=8):
-    """XDMF time series of the deformed beam: one time step per result (t = load factor λ) with the point
-    fields ``displacement`` (n, 3) and ``twist`` (n,) at the sampled centreline and the cell field ``patch``.
-    Returns the path."""
-    points, segments, basis, cell_patch = sample_model(model, n_per_element)
-    with XDMFSeries(Path(path), points, segments) as xdmf:
-        for r in results:
-            _write_step(xdmf, basis, cell_patch, r)
-    return path
-
-
 _CHECKPOINT_FIELDS = ("iterations", "residuals", "energy", "external", "f_int", "seconds")
 
 
@@ -42,7 +24,8 @@ class RunWriter:
     RunWriter(directory, name, row=None, restart=False); call :meth:`start` with the problem before the
     run.  Each converged step is on disk before the solver goes on, in
 
-    * ``<name>.xdmf`` (+ ``.h5``): the deformed centreline, fields as in :func:`write_series`;
+    * ``<name>.xdmf`` (+ ``.h5``): the deformed centreline, one time step per step (t = load factor λ) with
+      the point fields ``displacement`` (n, 3) and ``twist`` (n,) and the cell field ``patch``;
     * ``<name>.csv``: step, lam, iterations, residual (last residual norm), energy (internal), external
       (potential of the loads), and the columns of ``row(problem, result)`` (a dict), if given;
     * ``<name>.checkpoint/``: the full state (:class:`~isofin_fx.io.Checkpoint`): U (n_nodes, 4), λ and
@@ -84,7 +67,9 @@ class RunWriter:
             self._checkpoint.write(r.step, r.lam, r.U, moment_angles=np.array(
                 [np.nan if m.angle is None else m.angle for m in self.problem.scene.moments]),
                 **{k: np.asarray(getattr(r, k), dtype=float) for k in _CHECKPOINT_FIELDS})
-        _write_step(self._xdmf, self._basis, self._cells, r)
+        self._xdmf.write(float(r.lam), point_fields={"displacement": self._basis @ r.U[:, :3],
+                                                     "twist": self._basis @ r.U[:, 3]},
+                         cell_fields={"patch": self._cells.astype(float)})
         row = dict(step=r.step, lam=r.lam, iterations=r.iterations, residual=r.residuals[-1] if r.residuals
                    else None, energy=float(np.sum(r.energy)), external=r.external)
         row.update(self.row(self.problem, r) if self.row else {})

@@ -45,6 +45,9 @@ class NewtonOptions:
             raise ValueError(f"unknown convergence criterion {self.criterion!r}; use 'tight' or 'paper'")
         if not (0 < self.rtol < 1):
             raise ValueError(f"rtol must lie in (0, 1), got {self.rtol}")
+        if self.max_iter < 1 or self.max_cuts < 0 or not self.growth >= 1 or not self.utol >= 0:
+            raise ValueError(f"NewtonOptions: need max_iter >= 1, max_cuts >= 0, growth >= 1 and utol >= 0, got "
+                             f"{self.max_iter}, {self.max_cuts}, {self.growth}, {self.utol}")
 
 
 @dataclass
@@ -228,6 +231,8 @@ def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf
     ``stop(result)`` returning True ends the trace early.  Returns the list of StepResults.
     """
     opt = options or NewtonOptions()
+    if not (np.isfinite(ds) and ds > 0) or n_steps < 1:
+        raise ValueError(f"arc-length control needs ds > 0 and n_steps >= 1, got ds={ds}, n_steps={n_steps}")
     if np.any(problem.fixed_values != 0):
         raise ValueError("arc-length control needs a load-controlled scene (all prescribed values zero)")
     if not np.any(problem.f_ext) and not problem.scene.moments:

@@ -13,7 +13,7 @@ from isofin_fx import boxload, curves, io, network, report
 from isofin_fx.model import Material, Model, Section, circular_section
 from isofin_fx.problem import Problem
 from isofin_fx.scene import Scene
-from isofin_fx.solvers import NewtonOptions, solve
+from isofin_fx.solvers import NewtonOptions, arc_length, solve
 
 P3 = np.array([[0.0, 0, 0], [0.5, 0.1, 0], [1.0, 0, 0]])
 K2 = [0, 0, 0, 1, 1, 1]
@@ -80,6 +80,9 @@ CASES = {
     ".mat without Segment": (lambda: network.load_mat(_savemat({"X": np.zeros(3)})), "no 'Segment'"),
     ".mat Segment shape": (lambda: network.load_mat(_savemat({"Segment": np.zeros((3, 5))})), r"shape \(n, 6\)"),
     "wrong .npz keys": (lambda: network.load(_savez(a=np.zeros(3))), "corrupt network file: keys"),
+    "Newton max_iter < 1": (lambda: NewtonOptions(max_iter=0), "max_iter >= 1"),
+    "Newton growth < 1": (lambda: NewtonOptions(growth=0.5), "growth >= 1"),
+    "arc length ds <= 0": (lambda: arc_length(_clamped(), ds=0.0, n_steps=5), "ds > 0"),
     "checkpoint state shape": (lambda: io.Checkpoint(_tmpdir()).write(0, 0.0, np.zeros((3, 3))), r"\(n_nodes, 4\)"),
 }
 
@@ -197,19 +200,18 @@ def test_unsupported_piece_of_two_is_named():
         Problem(s).check_supported()
 
 
-@pytest.mark.parametrize("writer", ["StepTable", "XDMFSeries", "write_json", "Checkpoint", "write_series",
+@pytest.mark.parametrize("writer", ["StepTable", "XDMFSeries", "write_json", "Checkpoint", "write_table",
                                     "RunWriter"])
 def test_unwritable_output_directory(tmp_path, writer):
     """A regular file where the output directory should be: OSError naming the directory."""
     blocker = tmp_path / "file"
     blocker.write_text("x")
     out = blocker / "sub"
-    m = _beam()[0]
     make = {"StepTable": lambda: io.StepTable(out / "steps.csv", ["a"]),
             "XDMFSeries": lambda: io.XDMFSeries(out / "a.xdmf", np.eye(3), np.array([[0, 1]])),
             "write_json": lambda: io.write_json(out / "a.json", {}),
             "Checkpoint": lambda: io.Checkpoint(out / "ck"),
-            "write_series": lambda: report.write_series(out / "a.xdmf", m, []),
+            "write_table": lambda: report.write_table(out / "a.csv", ["a"], []),
             "RunWriter": lambda: report.RunWriter(out, "run").start(_clamped())}
     with pytest.raises(OSError, match="cannot create output directory.*file/sub"):
         make[writer]()
