@@ -10,9 +10,9 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from . import assembly
-from .kernels import element_kernel
+from .kernels import LIN, NO_LIN, element_kernel
 from .model import ROLES, element_groups
-from .scene import EFFECTS, infer_effects
+from .scene import EFFECTS, infer_effects, split_effects
 
 
 class Problem:
@@ -21,7 +21,8 @@ class Problem:
     Parameters
     ----------
     scene : :class:`~isofin_fx.scene.Scene`.
-    effects : effect set name, overriding the scene's (``None``: the scene's, or inferred).
+    effects : effect set name, overriding the scene's (``None``: the scene's, or inferred); see
+        :mod:`isofin_fx.scene`.  ``dof_set`` and ``linearised`` hold its two parts.
     n_gauss : Gauss points per knot span (default p + 1).
     comm : MPI communicator.
     prefix : PETSc options prefix of the linear solver (default MUMPS LU on the BAIJ tangent; override e.g.
@@ -35,7 +36,8 @@ class Problem:
             scene.effects = effects
         self.scene = scene
         self.effects, self.reason = infer_effects(scene)
-        self.comps = np.array(EFFECTS[self.effects], dtype=np.int64)
+        self.dof_set, self.linearised = split_effects(self.effects)
+        self.comps = np.array(EFFECTS[self.dof_set], dtype=np.int64)
         self.bs = len(self.comps)
         self.comm = comm
         model = scene.model
@@ -43,9 +45,9 @@ class Problem:
         self.length_scale = float(max(np.ptp(model.X, axis=0).max(), np.finfo(float).tiny))
         self.groups = element_groups(model, n_gauss)
         for g in self.groups:
-            if self.effects in ("planar", "torsion-free"):
+            if self.dof_set in ("planar", "torsion-free"):
                 g.coef[:, 3] = 0.0
-            if self.effects == "cable":
+            if self.dof_set == "cable":
                 g.coef[:, 1:] = 0.0
         self.layout = assembly.create_layout(comm, self.n_nodes, self.bs, [g.cells for g in self.groups])
         self.A = assembly.create_matrix(self.layout)
@@ -55,7 +57,8 @@ class Problem:
         self._setup_constraints()
         self._buffers = [dict(Ke=np.zeros((g.cells.shape[0],) + (self.bs * g.cells.shape[1],) * 2),
                               Fe=np.zeros((g.cells.shape[0], self.bs * g.cells.shape[1])),
-                              En=np.zeros((g.cells.shape[0], 3))) for g in self.groups]
+                              En=np.zeros((g.cells.shape[0], 3)),
+                              lin=np.zeros(g.wq.shape + (LIN,))) for g in self.groups]
 
     @property
     def n_dofs(self):
@@ -103,8 +106,18 @@ class Problem:
         u[self.fixed] = lam * self.fixed_values
         return self.nodal(u, U)
 
-    def evaluate(self, U, lam, order=2):
+    def reset_linearisation(self):
+        """Forget the Gauss-point linearisations of the mixed-integration-point tangent (the next
+        ``evaluate(..., mip=True)`` of order 2 assembles the exact tangent)."""
+        for buf in self._buffers:
+            buf["lin"][..., -1] = 0.0
+
+    def evaluate(self, U, lam, order=2, mip=False):
         """Energies, residual and (order 2) tangent at state ``U`` and load factor ``lam``.
+
+        ``mip``: the tangent is the mixed-integration-point one (kernels.point_energy: geometric stiffness
+        from the stresses linearised at the state of the previous ``mip`` evaluation of order ≥ 1, which
+        becomes U); energies and residual are unchanged.  Spatial effect sets only (others ignore it).
 
         Returns a dict: ``energy`` (internal, by role and term: (len(ROLES), 3) array), ``external``
         (potential of the loads), ``f_int`` (n_dofs,), ``residual`` = f_int − f_ext(λ) + moment terms,
@@ -125,7 +138,7 @@ class Problem:
             sl = slice(lo, hi)
             Ke, Fe, En = buf["Ke"][sl], buf["Fe"][sl], buf["En"][sl]
             element_kernel(X, U, g.cells[sl], g.sign[sl], g.R[sl], g.wq[sl], g.Q[sl], g.nA[sl], g.Mr[sl],
-                           g.coef[sl], self.comps, order, Ke, Fe, En)
+                           g.coef[sl], self.comps, order, Ke, Fe, En, buf["lin"][sl] if mip else NO_LIN, mip)
             np.add.at(energy, g.role[sl], En)
             if order >= 1:
                 idx = (g.cells[sl, :, None] * self.bs + np.arange(self.bs)).reshape(hi - lo, -1)
@@ -165,6 +178,40 @@ class Problem:
             assembly.finish_matrix(self.A)
             self._bc_applied = False
         return out
+
+    def linear_forces(self, u):
+        """Internal forces K₀ u (n_dofs,) and energies of the linear model about the reference state.
+
+        K₀ is the tangent at U = 0 (no load stiffness).  It is linear in the section stiffnesses, so the
+        part of one energy term is the element tangent with only that term's coefficients (membrane EA;
+        bending E I3, E I2; torsion G Ip): the energies ½ d_eᵀ K₀,e d_e come by role and term as a
+        (len(ROLES), 3) array.  ``u`` : (n_dofs,) DOF vector.  Overwrites the element buffers (one kernel
+        pass per present term), not the assembled tangent.  Returns (f_int, energy).
+        """
+        X = self.scene.model.X
+        U0 = np.zeros((self.n_nodes, 4))
+        f_int = np.zeros(self.n_dofs)
+        energy = np.zeros((len(ROLES), 3))
+        for k, (g, buf) in enumerate(zip(self.groups, self._buffers)):
+            lo, hi = self.layout.element_ranges[k]
+            sl = slice(lo, hi)
+            Ke, Fe, En = buf["Ke"][sl], buf["Fe"][sl], buf["En"][sl]
+            idx = (g.cells[sl, :, None] * self.bs + np.arange(self.bs)).reshape(hi - lo, -1)
+            de = u[idx]
+            for term, cols in enumerate(((0,), (1, 2), (3,))):
+                coef = np.zeros_like(g.coef[sl])
+                coef[:, cols] = g.coef[sl][:, cols]
+                if not coef.any():
+                    continue
+                element_kernel(X, U0, g.cells[sl], g.sign[sl], g.R[sl], g.wq[sl], g.Q[sl], g.nA[sl], g.Mr[sl],
+                               coef, self.comps, 2, Ke, Fe, En, NO_LIN, False)
+                fe = np.einsum("eij,ej->ei", Ke, de)
+                f_int += np.bincount(idx.ravel(), fe.ravel(), self.n_dofs)
+                np.add.at(energy[:, term], g.role[sl], 0.5 * np.einsum("ei,ei->e", de, fe))
+        if self.comm.size > 1:
+            f_int = self.comm.allreduce(f_int)
+            energy = self.comm.allreduce(energy)
+        return f_int, energy
 
     def _add_moment_tangent(self, mo, H):
         """Add H (3×3, w.r.t. the chord) for the node pair (prev, end): [[H, −H], [−H, H]] on translations."""
@@ -232,7 +279,7 @@ class Problem:
         X, D = self.scene.model.X, self.scene.model.directions
         fixed = np.zeros(self.n_dofs, bool)
         fixed[self.fixed] = True
-        planar = self.effects == "planar"
+        planar = self.dof_set == "planar"
         names = ["translation along x", "translation along y"] + ([] if planar else ["translation along z"])
         axes = [np.array([0.0, 0, 1])] if planar else list(np.eye(3))
         names += [f"rotation about {'xyz'[np.argmax(a)]}" for a in axes]

@@ -80,8 +80,8 @@ CASES = {
     ".mat without Segment": (lambda: network.load_mat(_savemat({"X": np.zeros(3)})), "no 'Segment'"),
     ".mat Segment shape": (lambda: network.load_mat(_savemat({"Segment": np.zeros((3, 5))})), r"shape \(n, 6\)"),
     "wrong .npz keys": (lambda: network.load(_savez(a=np.zeros(3))), "corrupt network file: keys"),
-    "Newton max_iter < 1": (lambda: NewtonOptions(max_iter=0), "max_iter >= 1"),
-    "Newton growth < 1": (lambda: NewtonOptions(growth=0.5), "growth >= 1"),
+    "Newton max_iter < 1": (lambda: NewtonOptions(max_iter=0), "max_iter must be an integer >= 1"),
+    "Newton growth < 1": (lambda: NewtonOptions(growth=0.5), "growth must be >= 1"),
     "arc length ds <= 0": (lambda: arc_length(_clamped(), ds=0.0, n_steps=5), "ds > 0"),
     "checkpoint state shape": (lambda: io.Checkpoint(_tmpdir()).write(0, 0.0, np.zeros((3, 3))), r"\(n_nodes, 4\)"),
 }
