@@ -308,7 +308,8 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
     from the last (its U and λ replace ``U0``), numbers its steps on from there and takes the secant
     predictor from the last two; ``n_steps`` and ``lam_end`` are those of the whole run (λ starts at the
     history's first step), so the increments, and with them the answers, are the uninterrupted run's
-    (unless a cut-back was still being regrown when the history ended).
+    (unless a cut-back was still being regrown when the history ended; with ``tangent="mip"`` the restart
+    begins from a fresh linearisation, so the answers agree to the Newton tolerance).
 
     Returns the list of StepResults (including the initial state as step 0, or the history); raises
     ConvergenceError (every converged step already passed to ``callback``) when a step fails after every
