@@ -111,13 +111,20 @@ def _chain(model, pieces, section, material, strip_factor):
     return prev
 
 
-def run_mainspring(n_steps=8, options=None, n_gauss=None, **kw):
+def _solve(pb, n_steps, options=None, writer=None):
+    """solve() with an optional :class:`~isofin_fx.report.RunWriter` (step output, restart)."""
+    return solve(pb, n_steps=n_steps, options=options, callback=writer,
+                 history=writer.start(pb) if writer is not None else None)
+
+
+def run_mainspring(n_steps=8, options=None, n_gauss=None, writer=None, **kw):
     """Roll-up: tip errors against :func:`mainspring_exact` at every converged step (Newton ``options``,
-    ``n_gauss`` Gauss points per span; ``kw`` go to :func:`mainspring_scene`)."""
+    ``n_gauss`` Gauss points per span; ``kw`` go to :func:`mainspring_scene`).  ``writer``: a
+    :class:`~isofin_fx.report.RunWriter` for the steps (and restart), in this and the other ``run_*``."""
     s = mainspring_scene(**kw)
     t0 = time.perf_counter()
     pb = Problem(s, n_gauss=n_gauss)
-    res = solve(pb, n_steps=n_steps, options=options)
+    res = _solve(pb, n_steps, options, writer)
     m, sec, E = s.model, s.model.patches[0].section, s.model.patches[0].material.E
     L = np.ptp(m.X[:, 0])
     tip, prev = s.moments[0].end, s.moments[0].prev
@@ -157,12 +164,12 @@ def bend45_scene(degree=6, n_elements=16, patches=1, J=None, strip_factor=100.0,
     return s
 
 
-def run_bend45(n_steps=6, options=None, n_gauss=None, **kw):
+def run_bend45(n_steps=6, options=None, n_gauss=None, writer=None, **kw):
     """Tip displacement at P = 600 against the continuum value (``kw`` go to :func:`bend45_scene`)."""
     s = bend45_scene(**kw)
     t0 = time.perf_counter()
     pb = Problem(s, n_gauss=n_gauss)
-    res = solve(pb, n_steps=n_steps, options=options)
+    res = _solve(pb, n_steps, options, writer)
     tip = next(n for (n, c) in s.forces)
     u = res[-1].U[tip, :3]
     return dict(tip_displacement=u.tolist(), reference=BEND45_CONTINUUM.tolist(),
@@ -196,12 +203,12 @@ def arch_scene(degree=6, n_elements=16, v_max=1.18, effects=None):
     return s, int(n1[-1])
 
 
-def run_arch(n_steps=59, **kw):
+def run_arch(n_steps=59, writer=None, **kw):
     """Load–deflection path; the limit load from a parabola through the three highest points."""
     s, crown = arch_scene(**kw)
     t0 = time.perf_counter()
     pb = Problem(s)
-    res = solve(pb, n_steps=n_steps)
+    res = _solve(pb, n_steps, writer=writer)
     R, EI = 100.0, 1e6
     v = np.array([-r.U[crown, 1] / R for r in res])
     lam = np.array([-pb.reactions(r.f_int, [crown])[1] * R**2 / EI for r in res])
@@ -302,7 +309,7 @@ def undulated_scene(curve, radius=1e-3, E=1e6, nu=0.2):
     return s, int(n[-1])
 
 
-def run_undulated(max_strain=0.5, n_steps=50, curve=None, radius=1e-3, callback=None):
+def run_undulated(max_strain=0.5, n_steps=50, curve=None, radius=1e-3, writer=None):
     """Load–displacement curve F/EA against δ/L to ``max_strain`` (displacement control of the loaded end),
     with the fibre's energy fractions per step, and the initial slope against the exact value."""
     curve = undulated_curve() if curve is None else curve
@@ -314,7 +321,7 @@ def run_undulated(max_strain=0.5, n_steps=50, curve=None, radius=1e-3, callback=
     s.fix(tip, (0,), values=(max_strain * L,))
     pb = Problem(s)
     slope = run_undulated_slope(curve, radius)["initial_slope"]
-    res = solve(pb, n_steps=n_steps, callback=callback)
+    res = _solve(pb, n_steps, writer=writer)
     F = np.array([pb.reactions(r.f_int, [tip])[0] / EA for r in res])
     fr = np.array([r.energy[1] / max(r.energy[1].sum(), 1e-300) for r in res])  # role "fibre"
     return dict(strain=[r.lam * max_strain for r in res], F_EA=F.tolist(), fractions=fr.tolist(),

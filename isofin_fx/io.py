@@ -1,11 +1,14 @@
 """Output: sampling of patches (:class:`Sampler`), XDMF time series of sampled curves (dolfinx), CSV step
-tables, JSON summaries.
+tables, JSON summaries, checkpoints.
 
 XDMF layout: one linear interval mesh in 3D (the sampled polyline), then per ``write`` call one time step of
 every field: point fields as P1 functions (scalars, or 3-component vectors), cell fields as DG0 functions.
 dolfinx reorders points and cells; the fields are mapped through the mesh's input indices, so the values
 land on the points/segments the caller gave.  The file is closed after every step (reopened in append mode
-for the next one), so the XDMF and HDF5 files on disk are complete after each finished step.
+for the next one), so the XDMF and HDF5 files on disk are complete after each finished step.  A step is
+written into a copy of the XDMF file in a staging directory (``.<name>.stage/``, where a link points to the
+HDF5 file) and the copy then renamed onto the file, so a run killed while writing keeps a valid XDMF file
+listing every finished step (the HDF5 file only grows: the datasets of finished steps stay intact).
 """
 from __future__ import annotations
 
@@ -13,6 +16,7 @@ import csv
 import json
 import math
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -94,6 +98,13 @@ class XDMFSeries:
         f = _dolfinx.xdmf_open(comm, str(self.path), "w")
         _dolfinx.xdmf_write_mesh(f, self._mesh)
         f.close()
+        self._stage = self.path.parent / f".{self.path.stem}.stage"
+        if comm.rank == 0:
+            self._stage.mkdir(exist_ok=True)
+            link = self._stage / self.path.with_suffix(".h5").name
+            if not link.is_symlink():
+                link.symlink_to(Path("..") / link.name)
+        comm.barrier()
 
     def _space(self, kind):
         if kind not in self._spaces:
@@ -136,7 +147,11 @@ class XDMFSeries:
         if self._closed:
             raise ValueError(f"XDMFSeries {str(self.path)!r} is closed")
         fields = _on_root(self.comm, self._check_fields, point_fields or {}, cell_fields or {}, share=True)
-        f = _dolfinx.xdmf_open(self.comm, str(self.path), "a")
+        staged = self._stage / self.path.name
+        if self.comm.rank == 0:
+            shutil.copyfile(self.path, staged)
+        self.comm.barrier()
+        f = _dolfinx.xdmf_open(self.comm, str(staged), "a")
         try:
             for name, (kind, value) in fields.items():
                 V, inputs = self._space(kind)
@@ -147,6 +162,9 @@ class XDMFSeries:
                 _dolfinx.xdmf_write_function(f, u, t)
         finally:
             f.close()
+        if self.comm.rank == 0:
+            os.replace(staged, self.path)
+        self.comm.barrier()
 
     def close(self) -> None:
         """Mark the series finished (every step is already on disk)."""
@@ -289,6 +307,8 @@ class Sampler:
             patch.append(np.full(k - 1, pid))
             elem.append(np.repeat(np.arange(ne), per_element))
             n += k
+        if n == 0:
+            raise ValueError(f"the model has no patches of roles {roles} to sample")
         shape = (n, model.n_nodes)
         r, cidx = np.concatenate(rows), np.concatenate(cols)
         self.S = sp.csr_matrix((np.concatenate(vals), (r, cidx)), shape=shape)
@@ -320,3 +340,79 @@ class Sampler:
             self._bound = problem
         En = np.concatenate(problem.element_energies(U))
         return (En / self._length[:, None])[self._seg_elem]
+
+
+_STEP_FILE = "step_{:06d}.npz"
+
+
+class Checkpoint:
+    """Converged states of a run in the directory ``path``: one ``step_NNNNNN.npz`` per step.
+
+    ``write(step, lam, U, **arrays)`` stores the step index, the load factor λ, the nodal state U
+    (n_nodes, 4) and any further arrays (residual history, energies, ...).  Each file is written to a
+    temporary name in the same directory, flushed and fsynced, and then renamed onto its final name
+    (``os.replace`` is atomic), so a killed run leaves only complete files, one per finished step.
+    Creating a Checkpoint deletes the step files after ``first_step`` (left from an earlier run: a fresh run
+    has ``first_step=0``, a run restarted from step k has ``first_step=k``).  Call on one rank.
+    """
+
+    def __init__(self, path, first_step=0):
+        self.path = Path(path)
+        _ensure_parent(self.path / _STEP_FILE.format(0))
+        for step in checkpoint_steps(self.path):
+            if step > first_step:
+                (self.path / _STEP_FILE.format(step)).unlink()
+
+    def write(self, step, lam, U, **arrays) -> Path:
+        """Store one converged step (see the class); returns the file's path."""
+        U = np.asarray(U, dtype=np.float64)
+        if U.ndim != 2 or U.shape[1] != 4 or not np.all(np.isfinite(U)):
+            raise ValueError(f"checkpoint state U must be a finite (n_nodes, 4) array, got shape {U.shape}")
+        if {"step", "lam", "U"} & set(arrays):
+            raise ValueError("checkpoint arrays may not be called 'step', 'lam' or 'U'")
+        final = self.path / _STEP_FILE.format(int(step))
+        tmp = final.with_name("." + final.name + ".tmp")
+        try:
+            with open(tmp, "wb") as f:
+                np.savez(f, step=np.int64(step), lam=np.float64(lam), U=U, **arrays)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, final)
+        except OSError as err:
+            raise OSError(f"cannot write checkpoint {str(final)!r}: {err}") from err
+        return final
+
+
+def checkpoint_steps(path) -> list:
+    """Sorted step indices of the complete step files in the checkpoint directory ``path``."""
+    path = Path(path)
+    if not path.is_dir():
+        raise FileNotFoundError(f"no checkpoint directory {str(path)!r}")
+    steps = []
+    for f in path.glob("step_*.npz"):
+        try:
+            steps.append(int(f.stem[5:]))
+        except ValueError:
+            continue
+    return sorted(steps)
+
+
+def read_checkpoint(path, step=None) -> dict:
+    """{"step", "lam", "U" (n_nodes, 4), further arrays} of step ``step`` (default: the last) of a checkpoint
+    directory; FileNotFoundError if there is no such step, ValueError if the file is not a checkpoint."""
+    steps = checkpoint_steps(path)
+    if not steps:
+        raise FileNotFoundError(f"checkpoint directory {str(path)!r} holds no steps")
+    step = steps[-1] if step is None else int(step)
+    if step not in steps:
+        raise FileNotFoundError(f"checkpoint {str(path)!r} has no step {step} (steps {steps[0]}..{steps[-1]})")
+    file = Path(path) / _STEP_FILE.format(step)
+    try:
+        with np.load(file, allow_pickle=False) as data:
+            out = {k: data[k] for k in data.files}
+    except (OSError, ValueError, EOFError) as err:
+        raise ValueError(f"{str(file)!r} is not a checkpoint file: {err}") from err
+    if not {"step", "lam", "U"} <= set(out):
+        raise ValueError(f"{str(file)!r} is not a checkpoint file: no step, lam or U")
+    out["step"], out["lam"] = int(out["step"]), float(out["lam"])
+    return out

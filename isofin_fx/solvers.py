@@ -56,9 +56,10 @@ class NewtonOptions:
     stiffness from the stresses linearised at the previous iterate, carried over to the next step's
     predictor; ``Problem.evaluate``), same residual and solutions, far fewer iterations for slender beams.
 
-    Step control (:func:`solve`): secant predictor, halving cut-back on failure (at most ``max_cuts`` in a
-    row), growth by ``growth`` after success up to the nominal increment; the run stops (ConvergenceError)
-    after ``crawl`` consecutive steps shorter than 1e-3 of the nominal one.
+    Step control (:func:`solve`): secant predictor (with the exact tangent only if it does not raise the
+    total energy: a secant of rotating parts stretches them), halving cut-back on failure (at most
+    ``max_cuts`` in a row), growth by ``growth`` after success up to the nominal increment; the run stops
+    (ConvergenceError) after ``crawl`` consecutive steps shorter than 1e-3 of the nominal one.
     """
 
     rtol: float = 1e-10
@@ -189,16 +190,18 @@ def _update(problem, U, lam, out, opt, t, state):
 _MIP_DIVERGENCE = 10.0  # residual growth that ends a mixed-integration-point attempt (solve retries exactly)
 
 
-def newton(problem, U0, lam, opt, U_prev=None):
+def newton(problem, U0, lam, opt, U_prev=None, history=None):
     """Newton iterations at fixed λ from ``U0`` (prescribed values imposed first), criteria of
     :class:`NewtonOptions`.
 
     Returns (U, out, iterations, residual norms, timings) — ``timings["criterion"]`` names the test that
-    ended the iterations — or raises FloatingPointError (divergence, NaN, no convergence).
+    ended the iterations — or raises FloatingPointError (divergence, NaN, no convergence).  The residual
+    norms are appended to ``history`` (a list, if given) as they are computed, so that they are known when
+    the iterations fail.
     """
     U = problem.impose(U0, lam)
     U_prev = U0 if U_prev is None else U_prev
-    hist = []
+    hist = [] if history is None else history
     t = dict(kernel_assembly=0.0, solve=0.0, noise=0.0)
     du = np.zeros(problem.n_dofs)
     energy = opt.criterion == "energy"
@@ -259,6 +262,19 @@ def newton(problem, U0, lam, opt, U_prev=None):
                              + (f", noise {noise:.2e})" if noise is not None else ")"))
 
 
+def _safeguarded(problem, secant, U_start, lam):
+    """The secant prediction, unless its total potential energy at λ exceeds that of the last converged
+    state (both with the prescribed values at λ): a secant of displacements stretches parts that rotate
+    (a roll-up under an end moment), and Newton then needs more iterations than from the last state."""
+    def energy(U):
+        try:
+            o = problem.evaluate(problem.impose(U, lam), lam, order=0)
+        except FloatingPointError:
+            return np.inf
+        return o["energy"].sum() + o["external"]
+    return secant if energy(secant) <= energy(U_start) else U_start
+
+
 def _line_search(problem, U, du, lam, out):
     """U + α du with the largest α ∈ {1, ½, …, 1/64} that does not raise the total potential energy."""
     u = problem.dofs(U)
@@ -277,37 +293,51 @@ def _line_search(problem, U, du, lam, out):
     return problem.nodal(u + du, U)
 
 
-def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None, lam0=0.0):
+def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None, lam0=0.0, history=None):
     """Load-stepping Newton from λ = ``lam0`` to ``lam_end`` in nominally ``n_steps`` equal steps, starting
     from state ``U0`` (default the reference state).
 
     A failed step (no convergence, NaN, divergence, singular tangent) is retried with half the increment, at
     most ``options.max_cuts`` times in a row; after a success the increment grows by ``options.growth`` up to
     the nominal one; the last step lands exactly on ``lam_end``.  ``callback(result)`` is called with each
-    converged :class:`StepResult` before the next step starts (write results there).
+    converged :class:`StepResult` before the next step starts (write results there).  When a step fails
+    for good, :class:`ConvergenceError` reports the last converged step and λ, the residual norms of the
+    last attempt (``residuals``) and of every attempt (``attempts``), and a ``suggestion``.
 
-    Returns the list of StepResults (including the initial state as step 0); raises ConvergenceError (every
-    converged step already passed to ``callback``) when a step fails after every cut-back or the steps
-    crawl (``options.crawl``).  A linearised problem runs :func:`linear_solve` instead (``n_steps`` and
+    ``history`` (restart): the StepResults of an earlier run to continue (from its step 0).  The run goes on
+    from the last (its U and λ replace ``U0``), numbers its steps on from there and takes the secant
+    predictor from the last two; ``n_steps`` and ``lam_end`` are those of the whole run (λ starts at the
+    history's first step), so the increments, and with them the answers, are the uninterrupted run's
+    (unless a cut-back was still being regrown when the history ended; with ``tangent="mip"`` the restart
+    begins from a fresh linearisation, so the answers agree to the Newton tolerance).
+
+    Returns the list of StepResults (including the initial state as step 0, or the history); raises
+    ConvergenceError (every converged step already passed to ``callback``) when a step fails after every
+    cut-back or the steps crawl (``options.crawl``).  A linearised problem runs :func:`linear_solve` instead (``n_steps`` and
     ``options`` unused).
     """
     if problem.linearised:
-        if U0 is not None or lam0 != 0:
+        if U0 is not None or lam0 != 0 or history:
             raise ValueError("a linearised run starts from the reference state (U0 = None, lam0 = 0)")
         return linear_solve(problem, lam_end, callback)
     opt = options or NewtonOptions()
     if isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral) or n_steps < 1:
         raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
     problem.check_supported()
-    U = problem.impose(np.zeros((problem.n_nodes, 4)) if U0 is None else np.array(U0, dtype=float), lam0)
-    out = problem.evaluate(U, lam0, order=1)
-    results = [StepResult(0, lam0, U, 0, [], out["energy"], out["external"], out["f_int"], 0.0)]
-    if callback:
-        callback(results[0])
+    prev = None
+    if history:
+        results = list(history)
+        lam0, prev = results[0].lam, (results[-2] if len(results) > 1 else None)
+    else:
+        U = problem.impose(np.zeros((problem.n_nodes, 4)) if U0 is None else np.array(U0, dtype=float), lam0)
+        out = problem.evaluate(U, lam0, order=1)
+        results = [StepResult(0, lam0, U, 0, [], out["energy"], out["external"], out["f_int"], 0.0)]
+        if callback:
+            callback(results[0])
     exact = replace(opt, tangent="exact")
     span = lam_end - lam0
     dl_max = span / n_steps
-    dl, lam, cuts, prev, crawling = dl_max, lam0, 0, None, 0
+    dl, lam, cuts, crawling, attempts = dl_max, results[-1].lam, 0, 0, []
     while (lam_end - lam) * np.sign(span) > 1e-14 * abs(span):
         step = dl if abs(lam_end - lam) > abs(dl) * (1 + 1e-12) else lam_end - lam
         t0 = time.perf_counter()
@@ -315,22 +345,28 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
         guess = U_start
         if opt.predictor and prev is not None:
             guess = U_start + (step / (results[-1].lam - prev.lam)) * (U_start - prev.U)
+            if opt.tangent == "exact":  # the mixed-point tangent continues best from the plain secant
+                guess = _safeguarded(problem, guess, U_start, lam + step)
+        attempt = []
         try:
             try:
-                Un, out, its, hist, tim = newton(problem, guess, lam + step, opt, U_start)
+                Un, out, its, hist, tim = newton(problem, guess, lam + step, opt, U_start, history=attempt)
             except FloatingPointError:
                 if opt.tangent != "mip":
                     raise
                 # the mixed-point stresses can overshoot after a large first update: retry exactly
                 problem.reset_linearisation()
-                Un, out, its, hist, tim = newton(problem, guess, lam + step, exact, U_start)
+                attempt.clear()
+                Un, out, its, hist, tim = newton(problem, guess, lam + step, exact, U_start, history=attempt)
                 tim["criterion"] += " (exact retry)"
         except FloatingPointError as err:
             problem.reset_linearisation()
             cuts += 1
+            attempts.append(dict(attempted_lambda=lam + step, error=str(err), residuals=attempt))
             if cuts > opt.max_cuts:
-                report = dict(last_converged_lambda=lam, attempted_lambda=lam + step, error=str(err),
-                              cut_backs=cuts - 1,
+                report = dict(last_converged_lambda=lam, last_converged_step=results[-1].step,
+                              attempted_lambda=lam + step, error=str(err), cut_backs=cuts - 1,
+                              residuals=attempt, attempts=attempts,
                               suggestion="use more load steps, displacement or arc-length control, "
                                          "or check supports (a free rigid-body mode makes the tangent singular)")
                 raise ConvergenceError(f"step to lambda={lam + step:.6g} failed after {cuts - 1} cut-backs: "
@@ -338,7 +374,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
             dl = step / 2
             continue
         lam += step
-        cuts = 0
+        cuts, attempts = 0, []
         crawling = crawling + 1 if abs(step) < 1e-3 * abs(dl_max) else 0
         prev = results[-1]
         res = StepResult(len(results), lam, Un, its, hist, out["energy"], out["external"], out["f_int"],
@@ -349,6 +385,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
         if crawling >= opt.crawl:
             raise ConvergenceError(f"stuck at lambda={lam:.6g}: {crawling} consecutive steps below 1e-3 of the "
                                    "nominal increment", dict(last_converged_lambda=lam, crawl=crawling,
+                                                             last_converged_step=res.step,
                                                              suggestion="the path may pass an instability: try "
                                                                         "arc-length control or damping"))
         dl = np.sign(span) * min(abs(step) * opt.growth, abs(dl_max))
@@ -363,6 +400,8 @@ def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf
     ``stop(result)`` returning True ends the trace early.  Returns the list of StepResults.
     """
     opt = options or NewtonOptions()
+    if not (np.isfinite(ds) and ds > 0) or n_steps < 1:
+        raise ValueError(f"arc-length control needs ds > 0 and n_steps >= 1, got ds={ds}, n_steps={n_steps}")
     if problem.linearised:
         raise ValueError(f"arc-length continuation needs a nonlinear effect set, not {problem.effects!r}")
     if np.any(problem.fixed_values != 0):
@@ -383,6 +422,7 @@ def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf
     while len(results) <= n_steps and lam < lam_max:
         t0 = time.perf_counter()
         u0 = problem.dofs(results[-1].U)
+        hist = []
         try:
             out = problem.evaluate(results[-1].U, lam, order=2)
             ut = problem.solve_linear(q)
@@ -391,7 +431,6 @@ def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf
             du = dlam * ut
             lam_k = lam + dlam
             u = u0 + du
-            hist = []
             corr = du
             for it in range(opt.max_iter + 1):
                 Uk = problem.nodal(u, results[-1].U)
@@ -421,7 +460,9 @@ def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf
             cuts += 1
             if cuts > opt.max_cuts:
                 raise ConvergenceError(f"arc-length step failed after {cuts - 1} cut-backs: {err}",
-                                       dict(last_converged_lambda=lam, error=str(err))) from err
+                                       dict(last_converged_lambda=lam, last_converged_step=results[-1].step,
+                                            error=str(err), residuals=hist,
+                                            suggestion="use a smaller arc length ds")) from err
             dsk /= 2
             continue
         cuts = 0
