@@ -28,7 +28,8 @@ all faces sum to −(residual on the free DOFs): the global balance of :func:`st
 Results of a converged step (:func:`step_row`): the force on every constrained face, the nominal stress
 σ/E = F/(A E) of each loaded face (A the face area of the reference box; for SSX the shear stress on x1),
 the energies of fibres (role "fibre" only, arcs and strips excluded, §9) by term and their fractions, the
-arc and strip energies, Newton iterations and times.
+arc and strip energies, Newton iterations and times, and ``min_tangent_cos`` (Problem.tangent_reversal: a
+fibre folding back towards its reference tangent's opposite, where the beam's frame is singular).
 
 Bridging fibres (§7): fibres whose two ends lie on two different constrained faces ("direct"), and chains
 of two fibres through one junction that join two different constrained faces ("two-fibre").  They are
@@ -381,7 +382,7 @@ def step_columns(bl):
     cols += ["balance_rel", "E_fibre_membrane", "E_fibre_bending", "E_fibre_torsion", "frac_membrane",
              "frac_bending", "frac_torsion", "frac_membrane_nobridge", "frac_bending_nobridge",
              "frac_torsion_nobridge", "E_arc", "E_strip", "iterations", "residual", "seconds",
-             "t_kernel_assembly", "t_solve", "converged_by"]
+             "t_kernel_assembly", "t_solve", "converged_by", "min_tangent_cos", "min_tangent_cos_patch"]
     return cols
 
 
@@ -417,6 +418,7 @@ def step_row(bl, problem, res):
                iterations=res.iterations, residual=res.residuals[-1] if res.residuals else 0.0,
                seconds=res.seconds, t_kernel_assembly=res.timings.get("kernel_assembly", 0.0),
                t_solve=res.timings.get("solve", 0.0), converged_by=res.timings.get("criterion", ""))
+    row["min_tangent_cos"], row["min_tangent_cos_patch"] = problem.tangent_reversal(res.U)
     return row
 
 
@@ -632,6 +634,7 @@ def summarise(bl, problem, rows, wall, t_setup=0.0, t_write=0.0, error=None):
                time_per_iteration_solve=ts / max(n_it, 1),
                peak_rss_mb=_peak_rss_mb(),
                max_balance_rel=float(max((r["balance_rel"] for r in steps), default=0.0)),
+               min_tangent_cos=float(min((r["min_tangent_cos"] for r in rows), default=1.0)),
                converged_by={k: sum(1 for r in steps if r.get("converged_by") == k)
                              for k in sorted({r.get("converged_by", "") for r in steps})},
                bridges=[{k: v for k, v in b.items()} for b in bl.bridges],

@@ -370,6 +370,28 @@ class Problem:
             out.append(En)
         return out
 
+    def tangent_reversal(self, U):
+        """Smallest cosine T·t between the reference and the current tangent over all Gauss points of the
+        beam, fibre and arc patches at state U, and the patch where it occurs: (cos, patch).
+
+        The frame of Bauer's beam (formulation §1.2–1.4) is the smallest rotation of the reference frame
+        from T to t, which is singular at t = −T.  As the cosine approaches −1 (a fibre folding back on
+        itself, e.g. a loop at a gripped end) the twist parametrisation degenerates and Newton stalls or
+        oscillates; values below about −0.9 explain slow or fallback steps.
+        """
+        x = self.scene.model.X + np.asarray(U, dtype=float)[:, :3]
+        worst, where = np.inf, -1
+        for g in self.groups:
+            keep = g.role != ROLES.index("strip")
+            if not keep.any():
+                continue
+            a1 = np.einsum("egj,ejk->egk", g.R[keep, :, 1], x[g.cells[keep]])
+            c = np.einsum("egk,egk->eg", a1, g.Q[keep, :, 0]) / np.linalg.norm(a1, axis=-1)
+            e = int(np.argmin(c.min(axis=1)))
+            if c[e].min() < worst:
+                worst, where = float(c[e].min()), int(g.patch[keep][e])
+        return worst, where
+
     def energy_by_role(self, energy):
         """{role: {"membrane", "bending", "torsion"}} from the (len(ROLES), 3) array of :meth:`evaluate`."""
         return {r: dict(zip(("membrane", "bending", "torsion"), energy[i].tolist())) for i, r in enumerate(ROLES)}

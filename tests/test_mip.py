@@ -61,3 +61,4 @@ def test_mip_newton_converges_to_the_exact_newton_solution_in_fewer_iterations()
     ue, um = out["exact"][0], out["mip"][0]
     assert np.abs(um - ue).max() <= 1e-10 * np.abs(ue).max()
     assert out["mip"][1] < out["exact"][1]
+
