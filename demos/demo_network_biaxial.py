@@ -142,6 +142,8 @@ for case in cases:
           f"{s['newton_iterations']} Newton iterations ({s['iterations_per_step']:.1f}/step), wall {s['wall_time']:.1f} s "
           f"(kernel+assembly {s['time_per_iteration_kernel_assembly'] * 1e3:.1f} ms + solve "
           f"{s['time_per_iteration_solve'] * 1e3:.1f} ms per iteration), peak RSS {s['peak_rss_mb']:.0f} MB")
+    print("    per Newton iteration (whole run): " + ", ".join(f"{k} {1e3 * v:.1f} ms"
+                                                          for k, v in s["split_per_iteration"].items()))
     print(f"    transition strain (membrane > 50 % of the fibre energy): {s.get('transition_strain')}; "
           f"without the bridging fibres: {s.get('transition_strain_nobridge')}")
     print(f"    Newton steps ended by: {s['converged_by']}; stopped: {s['error']}")

@@ -632,6 +632,14 @@ def summarise(bl, problem, rows, wall, t_setup=0.0, t_write=0.0, error=None):
                time_kernel_assembly=tk, time_solve=ts,
                time_per_iteration_kernel_assembly=tk / max(n_eval, 1),
                time_per_iteration_solve=ts / max(n_it, 1),
+               # the Problem's counters over the whole run (failed attempts, residual-only evaluations and
+               # noise probes included) per accepted Newton iteration: kernels, assembly, constraints +
+               # factorisation, back substitution
+               split_per_iteration={k: v / max(n_it, 1) for k, v in dict(
+                   kernel=problem.timings["kernel"], assembly=problem.timings["assembly"],
+                   factorisation=problem.timings["factor"],
+                   back_substitution=problem.timings["solve"] - problem.timings["factor"]).items()},
+               problem_timings=dict(problem.timings),
                peak_rss_mb=_peak_rss_mb(),
                max_balance_rel=float(max((r["balance_rel"] for r in steps), default=0.0)),
                min_tangent_cos=float(min((r["min_tangent_cos"] for r in rows), default=1.0)),

@@ -66,7 +66,10 @@ class Problem:
                               Fe=np.zeros((g.cells.shape[0], self.bs * g.cells.shape[1])),
                               En=np.zeros((g.cells.shape[0], 3)),
                               lin=np.zeros(g.wq.shape + (LIN,))) for g in self.groups]
-        self.timings = dict(kernel=0.0, assembly=0.0, solve=0.0, solves=0)
+        # seconds in kernels and assembly (per evaluate), solve_linear (of which ``factor``: constraints +
+        # factorisation), and the call counts
+        self.timings = dict(kernel=0.0, assembly=0.0, evaluations=0, solve=0.0, solves=0, factor=0.0,
+                            factorisations=0)
 
     @property
     def n_dofs(self):
@@ -190,6 +193,7 @@ class Problem:
             assembly.finish_matrix(self.A)
             self._bc_applied = False
         self.timings["kernel"] += t_kernel
+        self.timings["evaluations"] += 1
         self.timings["assembly"] += time.perf_counter() - t_start - t_kernel
         return out
 
@@ -255,7 +259,14 @@ class Problem:
         if not self._bc_applied:  # once per tangent, so that several right-hand sides share a factorisation
             assembly.apply_dirichlet(self.A, self.b, self._fixed_local())
             self.ksp.setOperators(self.A)
+            try:
+                self.ksp.setUp()  # the factorisation
+            except PETSc.Error as err:
+                raise FloatingPointError(f"factorisation of the tangent failed ({err}); the tangent is probably "
+                                         "singular: check that every rigid-body mode is supported") from err
             self._bc_applied = True
+            self.timings["factor"] += time.perf_counter() - t0
+            self.timings["factorisations"] += 1
         self.ksp.solve(self.b, self.x)
         reason = self.ksp.getConvergedReason()
         if reason < 0:
