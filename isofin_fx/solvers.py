@@ -209,6 +209,11 @@ def newton(problem, U0, lam, opt, U_prev=None, history=None):
     e0, noise, low, last_gain = None, None, 0, 0
     best = (np.inf, None, None)
     state = dict(mu=0.0)
+    # when imposing the prescribed values moved the start (a jump at the grips: the first step of a run),
+    # the first update's energy is the jump's, not the step's: the energy criterion is relative to the
+    # second update's then
+    jump = float(np.abs(problem.dofs(U) - problem.dofs(np.asarray(U0, dtype=float))).max(initial=0.0))
+    first_e = 1 if jump > 1e-12 * problem.length_scale else 0
 
     def done(U, out, it, how):
         t["criterion"] = how
@@ -248,8 +253,8 @@ def newton(problem, U0, lam, opt, U_prev=None, history=None):
         U = _line_search(problem, U, du, lam, out) if opt.line_search else problem.nodal(problem.dofs(U) + du, U)
         if energy:
             e = abs(float(du @ out["residual"]))
-            e0 = e if e0 is None else e0
-            if e <= opt.etol * e0 and it >= 1:
+            e0 = e if (e0 is None and it >= first_e) else e0
+            if e0 is not None and e <= opt.etol * e0 and it > first_e:
                 t0 = time.perf_counter()
                 out = problem.evaluate(U, lam, order=1, mip=mip)
                 t["kernel_assembly"] += time.perf_counter() - t0

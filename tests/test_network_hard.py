@@ -1,0 +1,50 @@
+"""Hard network cases (issue "hard cases stay numerically stable"): several generator seeds, straight and
+undulated, with the default settings; a junction of nearly collinear fibres next to a fibre just above the
+generator's short-fibre cut-off.  Each run must reach its final strain without NaN, and the faces must
+balance the global force (the physical check; with verification settings 1e-8 relative)."""
+import numpy as np
+import pytest
+
+from isofin_fx.boxload import run_box_test
+from isofin_fx.junctions import Undulation, build_model
+from isofin_fx.network import FibreNetwork, voronoi_network
+from isofin_fx.solvers import NewtonOptions
+
+TIGHT = NewtonOptions.for_networks(etol=1e-14, noise_hits=2, fallback=None)  # verification settings
+
+
+@pytest.mark.parametrize("undulated", [False, True], ids=["straight", "undulated"])
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_generated_networks_converge_with_default_settings(seed, undulated):
+    """15-seed Voronoi networks (z = 3.4, below the isostatic point: floppy at zero strain, held by
+    bending), p = 3, h = 0.05, biaxial to 10 % in 10 increments with the default network settings: the
+    run reaches 10 % and every step's faces balance to 1e-4 of the largest face force (the production
+    criterion stops at the residual's round-off floor, which at the first, bending-dominated steps is
+    ~1e-5 of the tiny face forces: NewtonOptions docstring)."""
+    net = voronoi_network(15, seed)
+    und = Undulation(0.025, relative=True, seed=seed) if undulated else None
+    nm = build_model(net, radius=1e-3, degree=3, h=0.05, undulation=und)
+    run = run_box_test(nm, "BIAX", 0.1, 10, progress=False, xdmf=False)
+    assert run.error is None
+    assert run.rows[-1]["strain"] == pytest.approx(0.1, rel=1e-12)
+    assert all(np.isfinite(r["sigma_x1_x_over_E"]) and np.isfinite(r["sigma_y1_y_over_E"]) for r in run.rows)
+    assert max(r["balance_rel"] for r in run.rows) <= 1e-4
+
+
+def _collinear_and_short():
+    """Junction J with two fibres 1e-3 rad from collinear (x0–J and J–x1) and a fibre J–K of length
+    0.0301, just above the generator's min_length = 0.03; K joins y0 and x0."""
+    J, K = [0.5, 0.5, 0.5], [0.5, 0.5 - 0.0301, 0.5]
+    nodes = np.array([J, K, [0, 0.5, 0.5], [1, 0.5 + 0.5e-3, 0.5], [0.5, 1, 0.5], [0.45, 0, 0.5],
+                      [0, 0.3, 0.6]])
+    return FibreNetwork(nodes, np.array([[2, 0], [0, 3], [0, 4], [0, 1], [1, 5], [1, 6]]))
+
+
+@pytest.mark.parametrize("options", [None, TIGHT], ids=["default", "verification"])
+def test_nearly_collinear_junction_and_short_fibre(options):
+    """The hand-made network above, biaxial to 5 % in 5 increments: converges; with verification settings
+    the faces balance to 1e-8 relative."""
+    nm = build_model(_collinear_and_short(), radius=1e-3, degree=4, h=0.025)
+    run = run_box_test(nm, "BIAX", 0.05, 5, progress=False, xdmf=False, options=options)
+    assert run.error is None and run.rows[-1]["strain"] == pytest.approx(0.05, rel=1e-12)
+    assert max(r["balance_rel"] for r in run.rows) <= (1e-8 if options is TIGHT else 1e-4)
