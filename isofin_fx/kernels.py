@@ -65,135 +65,119 @@ def point_energy(y, m, psi, psi1, nA, M2, M3, ka, kb2, kb3, kt, order, J, grad, 
     -------
     (W_membrane, W_bending, W_torsion) per unit ξ.
     """
-    n2 = y[0] * y[0] + y[1] * y[1] + y[2] * y[2]
+    y0, y1, y2 = y[0], y[1], y[2]
+    m0, m1, m2 = m[0], m[1], m[2]
+    r2 = y1 * y1 + y2 * y2
+    n2 = y0 * y0 + r2
     n = np.sqrt(n2)
-    inv = 1.0 / n
-    t = (y[0] * inv, y[1] * inv, y[2] * inv)
-    # t_i and its derivatives: dt_i/dy_j = (δij − t_i t_j)/n, d²t_i = −(δik t_j + δjk t_i + δij t_k − 3 t_i t_j t_k)/n²
-    for i in range(3):
-        r = _T1 + i
-        J[r, 0] = t[i]
-        for j in range(3):
-            J[r, 1 + j] = ((1.0 if i == j else 0.0) - t[i] * t[j]) * inv
-            for k in range(3):
-                J[r, 4 + 3 * j + k] = -((t[j] if i == k else 0.0) + (t[i] if j == k else 0.0)
-                                        + (t[k] if i == j else 0.0) - 3.0 * t[i] * t[j] * t[k]) * inv * inv
-    d = t[0]
-    if d >= 0.0:
-        s = 1.0 / (1.0 + d)
-        J[_S, 0] = s
-        for j in range(3):
-            J[_S, 1 + j] = -s * s * J[_T1, 1 + j]
-            for k in range(3):
-                J[_S, 4 + 3 * j + k] = (2.0 * s * s * s * J[_T1, 1 + j] * J[_T1, 1 + k]
-                                        - s * s * J[_T1, 4 + 3 * j + k])
-    else:
-        # close to t = −T, 1 + d and its derivatives cancel catastrophically; use the identity
-        # s = (1 − d)/(t2² + t3²), whose factors have accurate derivatives (guard of formulation §1.2)
-        r2 = t[1] * t[1] + t[2] * t[2]
-        ir = 1.0 / r2
-        dr = np.empty(3)
-        for j in range(3):
-            dr[j] = 2.0 * (t[1] * J[_T2, 1 + j] + t[2] * J[_T3, 1 + j])
-        q = 1.0 - d
-        J[_S, 0] = q * ir
-        for j in range(3):
-            J[_S, 1 + j] = -J[_T1, 1 + j] * ir - q * dr[j] * ir * ir
-        for j in range(3):
-            for k in range(3):
-                h = 4 + 3 * j + k
-                hr = 2.0 * (J[_T2, 1 + j] * J[_T2, 1 + k] + J[_T3, 1 + j] * J[_T3, 1 + k]
-                            + t[1] * J[_T2, h] + t[2] * J[_T3, h])
-                J[_S, h] = (-J[_T1, h] * ir + (J[_T1, 1 + j] * dr[k] + J[_T1, 1 + k] * dr[j]) * ir * ir
-                            + q * (2.0 * dr[j] * dr[k] * ir * ir * ir - hr * ir * ir))
-    J[_IN, 0] = inv
-    for j in range(3):
-        J[_IN, 1 + j] = -t[j] * inv * inv
-        for k in range(3):
-            J[_IN, 4 + 3 * j + k] = (3.0 * t[j] * t[k] - (1.0 if j == k else 0.0)) * inv * inv * inv
-    _jet_mul(J, _ST2, _S, _T2, 1.0)
-    _jet_mul(J, _ST3, _S, _T3, 1.0)
-    _jet_mul(J, _P22, _ST2, _T2, -1.0)
-    J[_P22, 0] += 1.0
-    _jet_mul(J, _P33, _ST3, _T3, -1.0)
-    J[_P33, 0] += 1.0
-    _jet_mul(J, _P23, _ST2, _T3, -1.0)
-    _jet_mul(J, _W2, _ST2, _IN, 1.0)
-    _jet_mul(J, _W3, _ST3, _IN, 1.0)
-
-    m1, m2, m3 = m[0], m[1], m[2]
-    # g2 = Σ F2j m_j with F2 = (−t2, P22, P23); g3 with F3 = (−t3, P23, P33)
-    g2 = -J[_T2, 0] * m1 + J[_P22, 0] * m2 + J[_P23, 0] * m3
-    g3 = -J[_T3, 0] * m1 + J[_P23, 0] * m2 + J[_P33, 0] * m3
+    w = 1.0 / n
+    # D = n + y0 = |y| (1 + d); close to t = −T use D = r2 / (n − y0), free of cancellation (formulation §1.2)
+    D = n + y0 if y0 >= 0.0 else r2 / (n - y0)
+    u = 1.0 / D
+    v = u * w
+    rho = y1 * m1 + y2 * m2
+    k = m0 * w + rho * v
+    gB = m1 - y1 * k
+    gC = m2 - y2 * k
+    sM = (y1 * M3 - y2 * M2) / nA
+    sm = y1 * m2 - y2 * m1
+    tau = psi1 - u * sM - v * sm
     cp, sp = np.cos(psi), np.sin(psi)
     eps = 0.5 * (n2 - nA * nA)
-    k2 = cp * g2 + sp * g3 - M2
-    k3 = -sp * g2 + cp * g3 - M3
-    U = (J[_ST2, 0] * M3 - J[_ST3, 0] * M2) / nA
-    tau = psi1 - U - J[_W2, 0] * m3 + J[_W3, 0] * m2
+    k2 = cp * gB + sp * gC - M2
+    k3 = -sp * gB + cp * gC - M3
     Wm = 0.5 * ka * eps * eps
     Wb = 0.5 * (kb2 * k2 * k2 + kb3 * k3 * k3)
     Wt = 0.5 * kt * tau * tau
     if order == 0:
         return Wm, Wb, Wt
 
-    # gradients of g2, g3, τ (8-vectors; g has no ψ part)
-    dg2 = np.zeros(8)
-    dg3 = np.zeros(8)
-    dtau = np.zeros(8)
-    for j in range(3):
-        dg2[j] = -J[_T2, 1 + j] * m1 + J[_P22, 1 + j] * m2 + J[_P23, 1 + j] * m3
-        dg3[j] = -J[_T3, 1 + j] * m1 + J[_P23, 1 + j] * m2 + J[_P33, 1 + j] * m3
-        dtau[j] = (-(J[_ST2, 1 + j] * M3 - J[_ST3, 1 + j] * M2) / nA
-                   - J[_W2, 1 + j] * m3 + J[_W3, 1 + j] * m2)
-    dg2[3], dg2[4], dg2[5] = -J[_T2, 0], J[_P22, 0], J[_P23, 0]
-    dg3[3], dg3[4], dg3[5] = -J[_T3, 0], J[_P23, 0], J[_P33, 0]
-    dtau[4], dtau[5], dtau[7] = J[_W3, 0], -J[_W2, 0], 1.0
-    dk2 = cp * dg2 + sp * dg3
-    dk2[6] = k3 + M3
-    dk3 = -sp * dg2 + cp * dg3
-    dk3[6] = -(k2 + M2)
-    for i in range(8):
-        grad[i] = kb2 * k2 * dk2[i] + kb3 * k3 * dk3[i] + kt * tau * dtau[i]
+    # y-gradients of the jets w = 1/n, D, u = 1/D, v = u w, k (rows 3–7 of J)
+    w3 = w * w * w
+    gw, gD, gu, gv, gk = J[3], J[4], J[5], J[6], J[7]
+    gD[0], gD[1], gD[2] = D * w, y1 * w, y2 * w
     for i in range(3):
-        grad[i] += ka * eps * y[i]
+        gw[i] = -y[i] * w3
+        gu[i] = -u * u * gD[i]
+    gu[0] = -v  # = −u² D w, exact
+    for i in range(3):
+        gv[i] = u * gw[i] + w * gu[i]
+        gk[i] = m0 * gw[i] + rho * gv[i]
+    gk[1] += v * m1
+    gk[2] += v * m2
+    # gradients of κ2, κ3, τ (8-vectors, rows 0–2 of J); g_α = m_α − y_α k
+    dk2, dk3, dt = J[0], J[1], J[2]
+    for i in range(3):
+        gyB = -y1 * gk[i]
+        gyC = -y2 * gk[i]
+        if i == 1:
+            gyB -= k
+        elif i == 2:
+            gyC -= k
+        dk2[i] = cp * gyB + sp * gyC
+        dk3[i] = -sp * gyB + cp * gyC
+        dt[i] = -sM * gu[i] - sm * gv[i]
+    dt[1] -= u * M3 / nA + v * m2
+    dt[2] += u * M2 / nA + v * m1
+    # m-gradients: ∂g_B/∂m = e_1 − y1 km, ∂g_C/∂m = e_2 − y2 km with km = ∂k/∂m = (w, y1 v, y2 v)
+    gmB0, gmB1, gmB2 = -y1 * w, 1.0 - y1 * y1 * v, -y1 * y2 * v
+    gmC0, gmC1, gmC2 = -y2 * w, -y1 * y2 * v, 1.0 - y2 * y2 * v
+    dk2[3], dk2[4], dk2[5] = cp * gmB0 + sp * gmC0, cp * gmB1 + sp * gmC1, cp * gmB2 + sp * gmC2
+    dk3[3], dk3[4], dk3[5] = -sp * gmB0 + cp * gmC0, -sp * gmB1 + cp * gmC1, -sp * gmB2 + cp * gmC2
+    dt[3], dt[4], dt[5] = 0.0, y2 * v, -y1 * v
+    dk2[6], dk3[6], dt[6] = k3 + M3, -(k2 + M2), 0.0
+    dk2[7], dk3[7], dt[7] = 0.0, 0.0, 1.0
+    fB, fC, fT = kb2 * k2, kb3 * k3, kt * tau
+    for i in range(8):
+        grad[i] = fB * dk2[i] + fC * dk3[i] + fT * dt[i]
+    fm = ka * eps
+    for i in range(3):
+        grad[i] += fm * y[i]
     if order == 1:
         return Wm, Wb, Wt
 
-    # Hessian: Σ k f (∇f ∇fᵀ + f H_f) over f = ε, κ2, κ3, τ
+    # Hessian: Σ k f (∇f ∇fᵀ + f H_f) over f = ε, κ2, κ3, τ (upper triangle, mirrored at the end)
     for i in range(8):
-        for j in range(8):
-            hess[i, j] = kb2 * dk2[i] * dk2[j] + kb3 * dk3[i] * dk3[j] + kt * dtau[i] * dtau[j]
+        for j in range(i, 8):
+            hess[i, j] = kb2 * dk2[i] * dk2[j] + kb3 * dk3[i] * dk3[j] + kt * dt[i] * dt[j]
+    # second derivatives of g_B, g_C, τ weighted by the stresses: a2 H(g_B) + a3 H(g_C) + at H(τ)
+    a2 = fB * cp - fC * sp
+    a3 = fB * sp + fC * cp
+    b = a2 * y1 + a3 * y2
+    u2, u3 = u * u, u * u * u
+    hdiag = (r2, y0 * y0 + y2 * y2, y0 * y0 + y1 * y1)  # n² − y_i², without cancellation
+    ea = (0.0, a2, a3)  # a2 e_1 + a3 e_2
+    rp = (0.0, m1, m2)  # ∇ρ
+    sMp = (0.0, M3 / nA, -M2 / nA)  # ∇σ_M
+    smp = (0.0, m2, -m1)  # ∇σ_m (y part)
     for i in range(3):
-        for j in range(3):
-            hess[i, j] += ka * y[i] * y[j]
-        hess[i, i] += ka * eps
-    # second derivatives of g2, g3 (yy and ym blocks) weighted by the bending stresses
-    a2 = kb2 * k2 * cp - kb3 * k3 * sp
-    a3 = kb2 * k2 * sp + kb3 * k3 * cp
-    at = kt * tau
-    for i in range(3):
-        for j in range(3):
-            h = 4 + 3 * i + j
-            hess[i, j] += (a2 * (-J[_T2, h] * m1 + J[_P22, h] * m2 + J[_P23, h] * m3)
-                           + a3 * (-J[_T3, h] * m1 + J[_P23, h] * m2 + J[_P33, h] * m3)
-                           + at * (-(J[_ST2, h] * M3 - J[_ST3, h] * M2) / nA
-                                   - J[_W2, h] * m3 + J[_W3, h] * m2))
-        c1 = a2 * -J[_T2, 1 + i] + a3 * -J[_T3, 1 + i]
-        c2 = a2 * J[_P22, 1 + i] + a3 * J[_P23, 1 + i] + at * J[_W3, 1 + i]
-        c3 = a2 * J[_P23, 1 + i] + a3 * J[_P33, 1 + i] - at * J[_W2, 1 + i]
-        hess[i, 3] += c1
-        hess[3, i] += c1
-        hess[i, 4] += c2
-        hess[4, i] += c2
-        hess[i, 5] += c3
-        hess[5, i] += c3
-    # ψ row: d/dψ of ∇κ2 = −sin ψ ∇g2 + cos ψ ∇g3 (= ∇κ3 without its ψ part), d/dψ ∇κ3 = −∇κ2 (likewise)
+        for j in range(i, 3):
+            if i == j:
+                hw = (3.0 * y[i] * y[i] * w * w - 1.0) * w3
+                hD = hdiag[i] * w3
+            else:
+                hw = 3.0 * y[i] * y[j] * w * w * w3
+                hD = -y[i] * y[j] * w3
+            hu = w3 if i + j == 0 else 2.0 * u3 * gD[i] * gD[j] - u2 * hD  # ∂²u/∂y0² = 1/n³ exactly
+            hv = u * hw + w * hu + gu[i] * gw[j] + gw[i] * gu[j]
+            hk = m0 * hw + rho * hv + gv[i] * rp[j] + rp[i] * gv[j]
+            ht = (-sM * hu - (gu[i] * sMp[j] + sMp[i] * gu[j])
+                  - sm * hv - (gv[i] * smp[j] + smp[i] * gv[j]))
+            hess[i, j] += -b * hk - (gk[i] * ea[j] + ea[i] * gk[j]) + fT * ht + ka * y[i] * y[j]
+        hess[i, i] += fm
+        # mixed y–m block: ∂_i km = (∂_i w, δ_i1 v + y1 ∂_i v, δ_i2 v + y2 ∂_i v), ∂_i ∂τ/∂m = (0, ·, ·)
+        q1 = y1 * gv[i] + (v if i == 1 else 0.0)
+        q2 = y2 * gv[i] + (v if i == 2 else 0.0)
+        hess[i, 3] += -ea[i] * w - b * gw[i]
+        hess[i, 4] += -ea[i] * y1 * v - b * q1 + fT * q2
+        hess[i, 5] += -ea[i] * y2 * v - b * q2 - fT * q1
+    # ψ column: d/dψ ∇κ2 = ∇κ3 and d/dψ ∇κ3 = −∇κ2 (without their ψ parts)
     for i in range(6):
-        v = kb2 * k2 * dk3[i] - kb3 * k3 * dk2[i]
-        hess[i, 6] += v
-        hess[6, i] += v
-    hess[6, 6] += -kb2 * k2 * (k2 + M2) - kb3 * k3 * (k3 + M3)
+        hess[i, 6] += fB * dk3[i] - fC * dk2[i]
+    hess[6, 6] += -fB * (k2 + M2) - fC * (k3 + M3)
+    for i in range(8):
+        for j in range(i + 1, 8):
+            hess[j, i] = hess[i, j]
     return Wm, Wb, Wt
 
 
@@ -269,148 +253,158 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, coef, comps, order, Ke, 
     order : 0 energies, 1 + residual Fe, 2 + tangent Ke.
     Ke : (n_el, bs·nen, bs·nen), Fe : (n_el, bs·nen), En : (n_el, 3) outputs (overwritten), nodal DOF
         ordering (node-major: node j, component c at j·bs + c).
+
+    Notes
+    -----
+    The DOFs enter q = (a1, a11, ψ, ψ') through one basis function each: column j·bs + c of B = ∂q/∂u has
+    two non-zeros, R'_j, R''_j in rows (c, 3 + c) for a translation and ±(R_j, R'_j) in rows (6, 7) for the
+    twist, so Bᵀ H B costs two multiply–adds per entry of H B and of Ke (upper triangle, mirrored).
     """
     n_el, ng, _, nen = R.shape
     bs = comps.shape[0]
     nd = bs * nen
     twist = False
+    r0 = np.empty(bs, dtype=np.int64)  # rows of q hit by component c (through R' / R and R'' / R')
+    r1 = np.empty(bs, dtype=np.int64)
     for c in range(bs):
         if comps[c] == 3:
             twist = True
+            r0[c], r1[c] = 6, 7
+        else:
+            r0[c], r1[c] = comps[c], 3 + comps[c]
     planar = bs == 2  # components (u_x, u_y): planar kernel in global coordinates
-    for e in numba.prange(n_el):
+    n_chunks = (n_el + 15) // 16  # chunks of ~16 elements share one set of work arrays
+    for ch in numba.prange(n_chunks):
+        # work arrays, one set per chunk of elements
         J = np.empty((12, 13))
+        y = np.empty(3)
+        m = np.empty(3)
         gl = np.zeros(8)
         Hl = np.zeros((8, 8))
-        gg = np.zeros(8)
-        HG = np.zeros((8, 8))
-        HB = np.zeros((8, max(nd, 8)))
-        rows = np.empty((nd, 2), dtype=np.int64)
-        cf = np.empty((nd, 2))
+        gg = np.empty(8)
+        HR = np.empty((8, 8))
+        HG = np.empty((8, 8))
+        HB = np.empty((8, nd))
+        c0 = np.empty(nd)
+        c1 = np.empty(nd)
         xe = np.empty((nen, 3))
-        for j in range(nen):
-            for k in range(3):
-                xe[j, k] = X[cells[e, j], k] + U[cells[e, j], k]
-        if order >= 1:
-            for i in range(nd):
-                Fe[e, i] = 0.0
-        if order >= 2:
-            for i in range(nd):
-                for k in range(nd):
-                    Ke[e, i, k] = 0.0
-        En[e, 0] = 0.0
-        En[e, 1] = 0.0
-        En[e, 2] = 0.0
-        for g in range(ng):
-            a1 = np.zeros(3)
-            a11 = np.zeros(3)
-            psi = 0.0
-            psi1 = 0.0
+        th = np.zeros(nen)
+        for e in range(ch * n_el // n_chunks, (ch + 1) * n_el // n_chunks):
             for j in range(nen):
+                node = cells[e, j]
                 for k in range(3):
-                    a1[k] += R[e, g, 1, j] * xe[j, k]
-                    a11[k] += R[e, g, 2, j] * xe[j, k]
+                    xe[j, k] = X[node, k] + U[node, k]
                 if twist:
-                    th = sign[e, j] * U[cells[e, j], 3]
-                    psi += R[e, g, 0, j] * th
-                    psi1 += R[e, g, 1, j] * th
-            w = wq[e, g]
-            inA = 1.0 / nA[e, g]
-            inA3 = inA * inA * inA
-            if planar:
-                # κ0 = (T × A11)·e_z = M2 (A3·e_z) − M3 (A2·e_z); in-plane bending stiffness by the director
-                # that lies in the plane
-                k0 = Mr[e, g, 0] * Q[e, g, 2, 2] - Mr[e, g, 1] * Q[e, g, 1, 2]
-                kb = coef[e, 1] * Q[e, g, 2, 2] ** 2 + coef[e, 2] * Q[e, g, 1, 2] ** 2
-                Wm, Wb, Wt = point_energy_planar(a1, a11, nA[e, g], k0, coef[e, 0] * inA3, kb * inA3,
-                                                 order, gl, Hl)
-            else:
-                y = np.zeros(3)
-                m = np.zeros(3)
-                for i in range(3):
-                    for k in range(3):
-                        y[i] += Q[e, g, i, k] * a1[k]
-                        m[i] += Q[e, g, i, k] * a11[k]
-                Wm, Wb, Wt = point_energy(y, m, psi, psi1, nA[e, g], Mr[e, g, 0], Mr[e, g, 1],
-                                          coef[e, 0] * inA3, coef[e, 1] * inA3, coef[e, 2] * inA3,
-                                          coef[e, 3] * inA, order, J, gl, Hl)
-            En[e, 0] += w * Wm
-            En[e, 1] += w * Wb
-            En[e, 2] += w * Wt
-            if order == 0:
-                continue
-            # back to global components: ∂/∂a1 = Qᵀ ∂/∂y, ∂/∂a11 = Qᵀ ∂/∂m (planar: already global)
-            for i in range(3):
-                s0 = gl[i]
-                s1 = gl[3 + i]
-                if not planar:
-                    s0 = 0.0
-                    s1 = 0.0
-                    for k in range(3):
-                        s0 += Q[e, g, k, i] * gl[k]
-                        s1 += Q[e, g, k, i] * gl[3 + k]
-                gg[i] = w * s0
-                gg[3 + i] = w * s1
-            gg[6] = w * gl[6]
-            gg[7] = w * gl[7]
-            # B columns: (row, coefficient) pairs of each element DOF
-            for j in range(nen):
-                for c in range(bs):
-                    col = j * bs + c
-                    k = comps[c]
-                    if k < 3:
-                        rows[col, 0] = k
-                        rows[col, 1] = 3 + k
-                        cf[col, 0] = R[e, g, 1, j]
-                        cf[col, 1] = R[e, g, 2, j]
-                    else:
-                        rows[col, 0] = 6
-                        rows[col, 1] = 7
-                        cf[col, 0] = sign[e, j] * R[e, g, 0, j]
-                        cf[col, 1] = sign[e, j] * R[e, g, 1, j]
-            for col in range(nd):
-                Fe[e, col] += cf[col, 0] * gg[rows[col, 0]] + cf[col, 1] * gg[rows[col, 1]]
-            if order < 2:
-                continue
-            # HG = w Tᵀ Hl T with T = diag(Q, Q, 1, 1) (planar: T = I)
-            if planar:
-                for i in range(8):
-                    for k in range(8):
-                        HG[i, k] = w * Hl[i, k]
-            else:
-                for i in range(8):
-                    for k in range(3):
-                        s0 = 0.0
-                        s1 = 0.0
-                        for p in range(3):
-                            s0 += Hl[i, p] * Q[e, g, p, k]
-                            s1 += Hl[i, 3 + p] * Q[e, g, p, k]
-                        HB[i, k] = s0
-                        HB[i, 3 + k] = s1
-                    HB[i, 6] = Hl[i, 6]
-                    HB[i, 7] = Hl[i, 7]
-                for k in range(8):
+                    th[j] = sign[e, j] * U[node, 3]
+            if order >= 1:
+                for i in range(nd):
+                    Fe[e, i] = 0.0
+            if order >= 2:
+                for i in range(nd):
+                    for k in range(nd):
+                        Ke[e, i, k] = 0.0
+            En[e, 0] = 0.0
+            En[e, 1] = 0.0
+            En[e, 2] = 0.0
+            for g in range(ng):
+                N0, N1, N2 = R[e, g, 0], R[e, g, 1], R[e, g, 2]
+                a1x = a1y = a1z = 0.0
+                a11x = a11y = a11z = 0.0
+                psi = 0.0
+                psi1 = 0.0
+                for j in range(nen):
+                    a1x += N1[j] * xe[j, 0]
+                    a1y += N1[j] * xe[j, 1]
+                    a1z += N1[j] * xe[j, 2]
+                    a11x += N2[j] * xe[j, 0]
+                    a11y += N2[j] * xe[j, 1]
+                    a11z += N2[j] * xe[j, 2]
+                    psi += N0[j] * th[j]
+                    psi1 += N1[j] * th[j]
+                w = wq[e, g]
+                inA = 1.0 / nA[e, g]
+                inA3 = inA * inA * inA
+                Qg = Q[e, g]
+                if planar:
+                    # κ0 = (T × A11)·e_z = M2 (A3·e_z) − M3 (A2·e_z); in-plane bending stiffness by the director
+                    # that lies in the plane
+                    k0 = Mr[e, g, 0] * Qg[2, 2] - Mr[e, g, 1] * Qg[1, 2]
+                    kb = coef[e, 1] * Qg[2, 2] ** 2 + coef[e, 2] * Qg[1, 2] ** 2
+                    y[0], y[1], y[2] = a1x, a1y, a1z
+                    m[0], m[1], m[2] = a11x, a11y, a11z
+                    Wm, Wb, Wt = point_energy_planar(y, m, nA[e, g], k0, coef[e, 0] * inA3, kb * inA3,
+                                                     order, gl, Hl)
+                else:
                     for i in range(3):
-                        s0 = 0.0
-                        s1 = 0.0
-                        for p in range(3):
-                            s0 += Q[e, g, p, i] * HB[p, k]
-                            s1 += Q[e, g, p, i] * HB[3 + p, k]
-                        HG[i, k] = w * s0
-                        HG[3 + i, k] = w * s1
-                    HG[6, k] = w * HB[6, k]
-                    HG[7, k] = w * HB[7, k]
-            for col in range(nd):
-                r0, r1 = rows[col, 0], rows[col, 1]
-                c0, c1 = cf[col, 0], cf[col, 1]
-                for i in range(8):
-                    HB[i, col] = c0 * HG[i, r0] + c1 * HG[i, r1]
-            for ri in range(nd):
-                r0, r1 = rows[ri, 0], rows[ri, 1]
-                c0, c1 = cf[ri, 0], cf[ri, 1]
-                for col in range(ri, nd):
-                    Ke[e, ri, col] += c0 * HB[r0, col] + c1 * HB[r1, col]
-        if order >= 2:
-            for ri in range(nd):
-                for col in range(ri + 1, nd):
-                    Ke[e, col, ri] = Ke[e, ri, col]
+                        y[i] = Qg[i, 0] * a1x + Qg[i, 1] * a1y + Qg[i, 2] * a1z
+                        m[i] = Qg[i, 0] * a11x + Qg[i, 1] * a11y + Qg[i, 2] * a11z
+                    Wm, Wb, Wt = point_energy(y, m, psi, psi1, nA[e, g], Mr[e, g, 0], Mr[e, g, 1],
+                                              coef[e, 0] * inA3, coef[e, 1] * inA3, coef[e, 2] * inA3,
+                                              coef[e, 3] * inA, order, J, gl, Hl)
+                En[e, 0] += w * Wm
+                En[e, 1] += w * Wb
+                En[e, 2] += w * Wt
+                if order == 0:
+                    continue
+                # back to global components: ∂/∂a1 = Qᵀ ∂/∂y, ∂/∂a11 = Qᵀ ∂/∂m (planar: already global)
+                if planar:
+                    for i in range(8):
+                        gg[i] = w * gl[i]
+                else:
+                    for i in range(3):
+                        gg[i] = w * (Qg[0, i] * gl[0] + Qg[1, i] * gl[1] + Qg[2, i] * gl[2])
+                        gg[3 + i] = w * (Qg[0, i] * gl[3] + Qg[1, i] * gl[4] + Qg[2, i] * gl[5])
+                    gg[6] = w * gl[6]
+                    gg[7] = w * gl[7]
+                # B columns: coefficients (c0, c1) on the rows (r0, r1) of each element DOF
+                for j in range(nen):
+                    for c in range(bs):
+                        col = j * bs + c
+                        if r0[c] == 6:
+                            c0[col] = sign[e, j] * N0[j]
+                            c1[col] = sign[e, j] * N1[j]
+                        else:
+                            c0[col] = N1[j]
+                            c1[col] = N2[j]
+                        Fe[e, col] += c0[col] * gg[r0[c]] + c1[col] * gg[r1[c]]
+                if order < 2:
+                    continue
+                # HG = w Tᵀ Hl T with T = diag(Q, Q, 1, 1) (planar: T = I); HR = Hl T
+                if planar:
+                    for i in range(8):
+                        for k in range(8):
+                            HG[i, k] = w * Hl[i, k]
+                else:
+                    for i in range(8):
+                        for k in range(3):
+                            HR[i, k] = Hl[i, 0] * Qg[0, k] + Hl[i, 1] * Qg[1, k] + Hl[i, 2] * Qg[2, k]
+                            HR[i, 3 + k] = Hl[i, 3] * Qg[0, k] + Hl[i, 4] * Qg[1, k] + Hl[i, 5] * Qg[2, k]
+                        HR[i, 6] = Hl[i, 6]
+                        HR[i, 7] = Hl[i, 7]
+                    for i in range(3):
+                        for k in range(8):
+                            HG[i, k] = w * (Qg[0, i] * HR[0, k] + Qg[1, i] * HR[1, k] + Qg[2, i] * HR[2, k])
+                            HG[3 + i, k] = w * (Qg[0, i] * HR[3, k] + Qg[1, i] * HR[4, k] + Qg[2, i] * HR[5, k])
+                    for k in range(8):
+                        HG[6, k] = w * HR[6, k]
+                        HG[7, k] = w * HR[7, k]
+                # HB = HG B (HG symmetric: rows of HG are its columns), then Ke += Bᵀ HB (upper triangle)
+                for j in range(nen):
+                    for c in range(bs):
+                        col = j * bs + c
+                        a, b_ = c0[col], c1[col]
+                        ra, rb = r0[c], r1[c]
+                        for i in range(8):
+                            HB[i, col] = a * HG[ra, i] + b_ * HG[rb, i]
+                for ri in range(nd):
+                    cc = ri % bs
+                    ra, rb = r0[cc], r1[cc]
+                    a, b_ = c0[ri], c1[ri]
+                    col = ri  # a while loop: numba's nested range loops compile to slower code here
+                    while col < nd:
+                        Ke[e, ri, col] += a * HB[ra, col] + b_ * HB[rb, col]
+                        col += 1
+            if order >= 2:
+                for ri in range(nd):
+                    for col in range(ri + 1, nd):
+                        Ke[e, col, ri] = Ke[e, ri, col]
