@@ -9,7 +9,7 @@ import time
 import numpy as np
 from scipy.optimize import brentq
 
-from . import curves
+from . import curves, nurbs
 from .model import Material, Model, Section, circular_section, rectangular_section
 from .problem import Problem
 from .scene import Scene
@@ -217,32 +217,65 @@ def run_elastica(alpha_deg=60, degree=5, n_elements=16, n_steps=40, radius=1e-3)
 
 # ---------------------------------------------------------------------------------------------------------
 # undulated single fibre (benchmarks.md §4)
-def undulated_curve(L=1.0, amplitude=0.1, periods=1.0, degree=5, n_elements=64, plane="xy", phase_z=0.0):
+def undulated_curve(L=1.0, amplitude=0.1, periods=1.0, degree=5, n_elements=64, plane="xy", phase_z=0.0,
+                    end_tangents="chord"):
     """isofin's undulated fibre: interpolation through degree + n_elements points of C sin(2π n x/L) with end
     derivatives along the chord.  ``plane="xyz"`` adds the same undulation in x–z (shifted by ``phase_z``
-    periods: 0 keeps the curve planar in the diagonal plane)."""
+    periods: 0 keeps the curve planar in the diagonal plane).
+
+    ``end_tangents="chord"`` (isofin, formulation.md §6.5) forces the end tangents along the chord although the
+    sinusoid leaves at a slope of 2π n C: the curve turns by up to atan(2π n C) (32° for C = 0.1, n = 1)
+    within the first quarter of its first element, a kink that sharpens as ``n_elements`` grows.
+    ``end_tangents="natural"`` prescribes the sinusoid's own end tangents (scaled to the chord-length
+    parametrisation) instead: no kink."""
+    if end_tangents not in ("chord", "natural"):
+        raise ValueError(f"end_tangents must be 'chord' or 'natural', got {end_tangents!r}")
     x = np.linspace(0, L, degree + n_elements)
     y = amplitude * np.sin(2 * np.pi * periods * x / L)
     z = amplitude * np.sin(2 * np.pi * periods * (x / L + phase_z)) if plane == "xyz" else 0 * x
-    return curves.interpolate(np.c_[x, y, z], degree, end_derivatives=([1.0, 0, 0], [1.0, 0, 0]))
+    P = np.c_[x, y, z]
+    if end_tangents == "chord":
+        D = ([1.0, 0, 0], [1.0, 0, 0])
+    else:
+        k = 2 * np.pi * periods * amplitude / L
+        kz = k if plane == "xyz" else 0.0
+        D = [np.array([1.0, k * np.cos(2 * np.pi * periods * s), kz * np.cos(2 * np.pi * (periods * s + phase_z))])
+             for s in (0.0, 1.0)]
+        chord = np.linalg.norm(np.diff(P, axis=0), axis=1).sum()  # |dx/du| of the chord-length parameters
+        D = [chord * d / np.linalg.norm(d) for d in D]
+    return curves.interpolate(P, degree, end_derivatives=D)
 
 
-def undulated_initial_slope(curve, EA, EI, GJ=None, n=20001):
-    """Exact small-load slope d(F/EA)/d(δ/L) of a fibre with pinned ends under a chord force
-    (benchmarks.md §4: 1/k0 = ∫ [w²/EI + cos²ψ/EA] ds, w the distance from the chord), by quadrature of the
-    given curve (independent of the finite-element model)."""
-    u = np.linspace(curve.knots[0], curve.knots[-1], n)
+def undulated_initial_slope(curve, EA, EI, GJ, n_gauss=16):
+    """Exact small-load slope d(F/EA)/d(δ/L) of a fibre with pinned ends under a chord force F, by quadrature of
+    the given curve (independent of the finite-element model; n_gauss points per knot span).
+
+    Statics give the section forces N = F e·t and the moment m = F e × w about the section (e the chord
+    direction, w the distance vector from the chord), split into torsion m·t = F T and bending; the
+    complementary energy gives (benchmarks.md §4)
+
+        1/k0 = ∫ [ (e·t)²/EA + (|w|² − T²)/EI + T²/GJ ] ds,   T = (e × w)·t,
+
+    which reduces to ∫ w²/EI + cos²ψ/EA ds for a planar curve (T ≡ 0).  Returns L k0 / EA.
+    """
+    intervals, _ = nurbs.elements(curve.knots, curve.degree)
+    xg, wg = nurbs.gauss_legendre(n_gauss)
+    h = intervals[:, 1:] - intervals[:, :1]
+    u = (intervals[:, :1] + h * xg).ravel()
+    wu = (h * wg).ravel()
     d = curves.evaluate(curve, u, 1)
     x, dx = d[:, 0], d[:, 1]
     ds = np.linalg.norm(dx, axis=1)
-    chord = x[-1] - x[0]
+    t = dx / ds[:, None]
+    ends = curves.evaluate(curve, curve.knots[[0, -1]])[:, 0]
+    chord = ends[1] - ends[0]
     L = np.linalg.norm(chord)
     e = chord / L
-    r = x - x[0]
+    r = x - ends[0]
     w = r - np.outer(r @ e, e)
-    cos = dx @ e / ds
-    f = (np.einsum("ij,ij->i", w, w) / EI + cos**2 / EA) * ds
-    return L / (EA * np.trapz(f, u))
+    T = np.einsum("ij,ij->i", np.cross(e, w), t)
+    f = (t @ e) ** 2 / EA + (np.einsum("ij,ij->i", w, w) - T**2) / EI + T**2 / GJ
+    return L / (EA * np.sum(f * ds * wu))
 
 
 def undulated_scene(curve, radius=1e-3, E=1e6, nu=0.2):
@@ -261,7 +294,7 @@ def run_undulated(max_strain=0.5, n_steps=50, curve=None, radius=1e-3, callback=
     curve = undulated_curve() if curve is None else curve
     s, tip = undulated_scene(curve, radius)
     sec, mat = s.model.patches[0].section, s.model.patches[0].material
-    EA, EI = mat.E * sec.A, mat.E * sec.I3
+    EA, EI, GJ = mat.E * sec.A, mat.E * sec.I3, mat.G * sec.J
     L = float(np.linalg.norm(curve.points[-1] - curve.points[0]))
     t0 = time.perf_counter()
     s.fix(tip, (0,), values=(max_strain * L,))
@@ -273,6 +306,6 @@ def run_undulated(max_strain=0.5, n_steps=50, curve=None, radius=1e-3, callback=
     F = np.array([pb.reactions(r.f_int, [tip])[0] / EA for r in res])
     fr = np.array([r.energy[1] / max(r.energy[1].sum(), 1e-300) for r in res])  # role "fibre"
     return dict(strain=[r.lam * max_strain for r in res], F_EA=F.tolist(), fractions=fr.tolist(),
-                initial_slope=float(slope), initial_slope_exact=float(undulated_initial_slope(curve, EA, EI)),
+                initial_slope=float(slope), initial_slope_exact=float(undulated_initial_slope(curve, EA, EI, GJ)),
                 effects=pb.effects, dofs=pb.n_dofs, iterations=[r.iterations for r in res[1:]],
                 seconds=time.perf_counter() - t0, results=res, problem=pb)
