@@ -1,12 +1,18 @@
 """pytest-benchmark: Gauss-point throughput of the spatial beam kernel and single-beam runs.
 
-`make bench` runs them with timings; the normal test command runs each once as a smoke test.
+`make bench` runs them with timings; the normal test command runs each once as a smoke test.  The kernel
+benchmarks run on one numba thread and record Gauss points per second per core in ``extra_info``, from the
+fastest wall-clock round and from the process CPU time (``*_cpu``: robust on a machine shared with other jobs).
+Targets (issue #6): W with gradient and Hessian ≥ 1e6, the element tangent Bᵀ H B ≥ 3e5 points/s per core.
 """
+import time
+
+import numba
 import numpy as np
 import pytest
 
 from isofin_fx import benchmarks as B
-from isofin_fx.kernels import element_kernel
+from isofin_fx.kernels import element_kernel, point_energy
 from isofin_fx.problem import Problem
 
 
@@ -23,8 +29,73 @@ def fibre_group():
     return m, g, U
 
 
+@numba.njit(cache=True)
+def _point_loop(y, m, psi, nA, Mr, wq, coef, out):
+    """point_energy with gradient and Hessian at every Gauss point (rows of the inputs); out: Σ wq W and a
+    checksum of the Hessians."""
+    J = np.empty((12, 13))
+    grad = np.zeros(8)
+    hess = np.zeros((8, 8))
+    out[0] = out[1] = 0.0
+    for i in range(y.shape[0]):
+        a = 1.0 / nA[i]
+        W = point_energy(y[i], m[i], psi[i, 0], psi[i, 1], nA[i], Mr[i, 0], Mr[i, 1], coef[0] * a**3,
+                         coef[1] * a**3, coef[2] * a**3, coef[3] * a, 2, J, grad, hess)
+        out[0] += wq[i] * (W[0] + W[1] + W[2])
+        out[1] += hess[7, 7]
+
+
+def _per_core(benchmark, run, n_points, rounds=10):
+    """Record Gauss points per second per core (one numba thread) in benchmark.extra_info."""
+    if benchmark.disabled:
+        return
+    cpu = []
+    for _ in range(rounds):
+        t = time.process_time()
+        run()
+        cpu.append(time.process_time() - t)
+    benchmark.extra_info["gauss_points_per_s_per_core"] = n_points / benchmark.stats["min"]
+    benchmark.extra_info["gauss_points_per_s_per_core_cpu"] = n_points / min(cpu)
+
+
+@pytest.fixture()
+def one_thread():
+    n = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(n)
+
+
+def test_point_kernel_throughput(benchmark, fibre_group, one_thread):
+    """Energy density with gradient and Hessian (8×8) at the 60 000 Gauss points of the fibre group."""
+    m, g, U = fibre_group
+    xe = (m.X + U[:, :3])[g.cells]
+    a1 = np.einsum("egj,ejk->egk", g.R[:, :, 1], xe)
+    a11 = np.einsum("egj,ejk->egk", g.R[:, :, 2], xe)
+    y = np.einsum("egik,egk->egi", g.Q, a1).reshape(-1, 3)
+    mm = np.einsum("egik,egk->egi", g.Q, a11).reshape(-1, 3)
+    th = g.sign * U[g.cells, 3]
+    psi = np.einsum("egdj,ej->egd", g.R[:, :, :2], th).reshape(-1, 2)
+    nA, Mr, wq = g.nA.ravel(), g.Mr.reshape(-1, 2), g.wq.ravel()
+    out = np.zeros(2)
+
+    def run():
+        _point_loop(y, mm, psi, nA, Mr, wq, g.coef[0], out)
+
+    run()
+    benchmark(run)
+    # the loop integrates the same energy as the element kernel (1e-12: summation order only)
+    En = np.zeros((g.cells.shape[0], 3))
+    element_kernel(m.X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.coef, np.arange(4), 0,
+                   np.zeros((1, 1, 1)), np.zeros((1, 1)), En)
+    assert out[0] == pytest.approx(En.sum(), rel=1e-12)
+    # ∂²W/∂ψ'² = G Ip/|A1| at every point
+    assert out[1] == pytest.approx(np.sum(g.coef[:, 3:4] / g.nA), rel=1e-12)
+    _per_core(benchmark, run, y.shape[0])
+
+
 @pytest.mark.parametrize("order", [1, 2])
-def test_kernel_throughput(benchmark, fibre_group, order):
+def test_kernel_throughput(benchmark, fibre_group, one_thread, order):
     """order 1: energy + residual; order 2: + element tangent Bᵀ H B (bs = 4, 24×24)."""
     m, g, U = fibre_group
     n_el, nd = g.cells.shape[0], 4 * g.cells.shape[1]
@@ -37,8 +108,7 @@ def test_kernel_throughput(benchmark, fibre_group, order):
     run()
     benchmark(run)
     assert np.all(np.isfinite(Ke if order == 2 else Fe)) and En.sum() > 0
-    if benchmark.stats:
-        benchmark.extra_info["gauss_points_per_s"] = g.R.shape[0] * g.R.shape[1] / benchmark.stats["mean"]
+    _per_core(benchmark, run, g.R.shape[0] * g.R.shape[1])
 
 
 def test_newton_iteration_bend45(benchmark):
