@@ -18,9 +18,14 @@ implementation of those operators):
 
     W = ½ EA ε²/|A1|³ + ½ (E I3 κ2² + E I2 κ3²)/|A1|³ + ½ G Ip τ²/|A1|        (per unit ξ)
 
-(κ here is the negative of the code's a1·a_α,1 − A1·A_α,1, which leaves W unchanged.)  The gradient and
-Hessian of W in q are exact (hand-derived, chain rule through 3-variable jets in y), so element residuals
-are exact gradients of the energy and tangents exact Jacobians.
+(κ here is the negative of the code's a1·a_α,1 − A1·A_α,1, which leaves W unchanged.)  With w = 1/|y|,
+u = 1/(|y| + y1) (= s/|y|) and v = u w these read
+
+    g_α = m_α − y_α k,  k = m1 w + (y2 m2 + y3 m3) v,    τ = ψ' − u (y2 M3 − y3 M2)/|A1| − v (y2 m3 − y3 m2),
+
+rational in y and linear in m, so the gradient and Hessian of W in q follow exactly from those of the three
+scalars w, u, v (hand-derived; near t = −T, |y| + y1 is formed without cancellation).  Element residuals are
+exact gradients of the energy and tangents exact Jacobians.
 
 Element data are grouped: all elements of a group have the same number of nodes ``nen`` and Gauss points
 ``ng``.  Units are those of the inputs (consistent units are the caller's business).
@@ -29,23 +34,6 @@ import numpy as np
 import numba
 
 _fast = dict(cache=True, nogil=True, fastmath=False)
-
-# rows of the jet work array: value, gradient (3), Hessian (3×3 row-major) with respect to y
-_T1, _T2, _T3, _S, _ST2, _ST3, _P22, _P33, _P23, _W2, _W3, _IN = range(12)
-
-
-@numba.njit(inline="always", **_fast)
-def _jet_mul(J, out, a, b, scale):
-    """J[out] = scale * J[a] * J[b] (value, gradient, Hessian)."""
-    va, vb = J[a, 0], J[b, 0]
-    J[out, 0] = scale * va * vb
-    for i in range(3):
-        J[out, 1 + i] = scale * (va * J[b, 1 + i] + vb * J[a, 1 + i])
-    for i in range(3):
-        for k in range(3):
-            J[out, 4 + 3 * i + k] = scale * (va * J[b, 4 + 3 * i + k] + vb * J[a, 4 + 3 * i + k]
-                                             + J[a, 1 + i] * J[b, 1 + k] + J[b, 1 + i] * J[a, 1 + k])
-
 
 @numba.njit(**_fast)
 def point_energy(y, m, psi, psi1, nA, M2, M3, ka, kb2, kb3, kt, order, J, grad, hess):
