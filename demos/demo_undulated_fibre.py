@@ -26,12 +26,14 @@ Three variants of the geometry are run:
 
 Reference values
 ----------------
-* Initial slope d(F/EA)/d(δ/L) [A]: 1/k₀ = ∫ [w²/EI + cos²ψ/EA] ds by quadrature of the same curve
-  (w the distance from the chord): 4.7746e-5 (planar, n = 1) and 2.2919e-5 (in phase).  The shallow limit
-  of the paper's eq. (10), 1/(1 + 2C²/r²) = 4.99975e-5 (planar) and 2.49994e-5 (in phase), ignores the
-  arc length.  **For the phase-shifted variant this formula is not a valid reference**: it leaves out the
-  torsion compliance ∫T²/GJ ds with T = F(w × e)·t (``benchmarks.md`` §4), so it is printed for
-  information only.
+* Initial slope d(F/EA)/d(δ/L) [A]: 1/k₀ = ∫ [(e·t)²/EA + (|w|² − T²)/EI + T²/GJ] ds by quadrature of the
+  same curve (``benchmarks.undulated_initial_slope``; w the offset from the chord, T = (e × w)·t the torsion
+  part of the chord moment; equal to an independent linear Kirchhoff rod solution to 2e-12,
+  ``tests/test_undulated_torsion.py``): 4.7746e-5 (planar, n = 1) and 2.2919e-5 (in phase).  The shallow
+  limit of the paper's eq. (10), 1/(1 + 2C²/r²) = 4.99975e-5 (planar) and 2.49994e-5 (in phase), ignores
+  the arc length.  The phase-shifted fibre's chord-parallel end tangents put a kink into its first and last
+  knot span that the twist interpolation cannot follow: its slope lies several per cent above the exact
+  one and converges only under knot refinement of the end spans (``test_undulated_torsion.py``).
 * Large-stretch asymptote [A]: once straight, F/EA = λ(λ² − 1)/2 with λ = (L + δ)/L_arc (isofin's membrane
   energy ½EA ε_GL²), L_arc the arc length of the curve; the straightening strain (L_arc − L)/L marks the
   stiffening point.
@@ -112,7 +114,7 @@ for name, kw in variants.items():
         curve=kw, periods=args.periods, amplitude=args.amplitude, elements=args.elements,
         initial_slope=run["initial_slope"], initial_slope_exact=run["initial_slope_exact"],
         initial_slope_relative_error=abs(run["initial_slope"] / run["initial_slope_exact"] - 1),
-        initial_slope_exact_valid=name != "phase_shifted", initial_slope_shallow_eq10=shallow,
+        initial_slope_shallow_eq10=shallow,
         straightening_strain=L_arc / L - 1, final_strain=strain[-1], final_F_EA=F[-1],
         final_F_EA_asymptote=stretch * (stretch**2 - 1) / 2,
         energy_fractions_first_step=dict(zip(TERMS, fr[1])), energy_fractions_last_step=dict(zip(TERMS, fr[-1])),
@@ -124,8 +126,8 @@ for name, kw in variants.items():
           f"{q['straightening_strain']:.5f}")
     print(f"  energy fractions (membrane, bending, torsion) at delta/L = {strain[1]:g}: "
           + ", ".join(f"{v:.4g}" for v in fr[1]) + f";  at {strain[-1]:g}: " + ", ".join(f"{v:.4g}" for v in fr[-1]))
-    exact_tag = "[A] exact geometry" if q["initial_slope_exact_valid"] else "[A] w/o torsion: NOT valid here"
-    rows += [(f"{name}: initial slope", q["initial_slope"], q["initial_slope_exact"], exact_tag)]
+    rows += [(f"{name}: initial slope", q["initial_slope"], q["initial_slope_exact"],
+              "[A] exact geometry, with torsion")]
     if shallow is not None:
         rows += [(f"{name}: initial slope vs eq. (10)", q["initial_slope"], shallow, "[P] shallow limit")]
     rows += [(f"{name}: F/EA at delta/L = {strain[-1]:g}", F[-1], q["final_F_EA_asymptote"], "[A] straight asymptote")]
