@@ -59,7 +59,7 @@ class NewtonOptions:
     Step control (:func:`solve`): secant predictor (with the exact tangent only if it does not raise the
     total energy: a secant of rotating parts stretches them), halving cut-back on failure (at most
     ``max_cuts`` in a row), growth by ``growth`` after success up to the nominal increment; the run stops
-    (ConvergenceError) after ``crawl`` consecutive steps shorter than 1e-3 of the nominal one.
+    (ConvergenceError) after ``crawl`` consecutive steps shorter than 1e-2 of the nominal one.
     """
 
     rtol: float = 1e-10
@@ -380,7 +380,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
             continue
         lam += step
         cuts, attempts = 0, []
-        crawling = crawling + 1 if abs(step) < 1e-3 * abs(dl_max) else 0
+        crawling = crawling + 1 if abs(step) < 1e-2 * abs(dl_max) else 0
         prev = results[-1]
         res = StepResult(len(results), lam, Un, its, hist, out["energy"], out["external"], out["f_int"],
                          time.perf_counter() - t0, tim)
@@ -388,7 +388,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
         if callback:
             callback(res)
         if crawling >= opt.crawl:
-            raise ConvergenceError(f"stuck at lambda={lam:.6g}: {crawling} consecutive steps below 1e-3 of the "
+            raise ConvergenceError(f"stuck at lambda={lam:.6g}: {crawling} consecutive steps below 1e-2 of the "
                                    "nominal increment", dict(last_converged_lambda=lam, crawl=crawling,
                                                              last_converged_step=res.step,
                                                              suggestion="the path may pass an instability: try "
