@@ -838,13 +838,15 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
     t0 = time.perf_counter()
     problem = Problem(bl.scene)
     t_setup = time.perf_counter() - t0
+    root = problem.comm.rank == 0  # under MPI: rank 0 writes the CSV/JSON and prints; XDMF is collective
+    progress = progress and root
     cols = step_columns(bl)
     rows = []
     table = series = sampler = None
     if out_dir is not None:
         from .io import StepTable, XDMFSeries
         out_dir = Path(out_dir)
-        table = StepTable(out_dir / f"{name}.csv", cols)
+        table = StepTable(out_dir / f"{name}.csv", cols) if root else None
         if xdmf:
             sampler = Sampler(nm.model)
             series = XDMFSeries(out_dir / f"{name}.xdmf", sampler.points, sampler.segments)
@@ -910,7 +912,7 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
     summary = summarise(bl, problem, rows, wall, t_setup, t_write[0], error)
     summary["xdmf_steps"] = written["n"]
     summary["xdmf_error"] = written["failed"]
-    if out_dir is not None:
+    if out_dir is not None and root:
         from .io import write_json
         write_json(Path(out_dir) / f"{name}_summary.json", summary)
     return BoxRun(rows, cols, summary, bl, problem, kept, error)

@@ -53,6 +53,7 @@ class Problem:
         self.x = self.b.duplicate()
         self.ksp = _direct_solver(comm, self.A, prefix)
         self._setup_constraints()
+        self._moment_rank = self._moment_ranks()
         self._buffers = [dict(Ke=np.zeros((g.cells.shape[0],) + (self.bs * g.cells.shape[1],) * 2),
                               Fe=np.zeros((g.cells.shape[0], self.bs * g.cells.shape[1])),
                               En=np.zeros((g.cells.shape[0], 3))) for g in self.groups]
@@ -123,9 +124,9 @@ class Problem:
                            g.coef[sl], self.comps, order, Ke, Fe, En)
             np.add.at(energy, g.role[sl], En)
             if order >= 1:
-                idx = (g.cells[sl, :, None] * self.bs + np.arange(self.bs)).reshape(hi - lo, -1)
-                f_int += np.bincount(idx.ravel(), Fe.ravel(), self.n_dofs)
-                f_abs += np.bincount(idx.ravel(), np.abs(Fe).ravel(), self.n_dofs)
+                idx = (g.cells[sl, :, None] * self.bs + np.arange(self.bs)).ravel()  # node-major, as Fe
+                f_int += np.bincount(idx, Fe.ravel(), self.n_dofs)
+                f_abs += np.bincount(idx, np.abs(Fe).ravel(), self.n_dofs)
             if order >= 2:
                 assembly.add_element_matrices(self.A, self.layout.cells[k], Ke)
         if self.comm.size > 1:
@@ -150,21 +151,33 @@ class Problem:
                             out["residual"][k] -= lam * mo.M * sgn * g_[c]
                             f_load[k] -= lam * mo.M * sgn * g_[c]
             if order >= 2:
-                moment_blocks.append((mo, -lam * mo.M * H_))
+                moment_blocks.append(-lam * mo.M * H_)
         out["external"] = ext
         if order >= 1:
             out["load_norm"] = np.linalg.norm(f_load)
         if order >= 2:
-            for mo, H_ in moment_blocks:
-                self._add_moment_tangent(mo, H_)
+            for i, H_ in enumerate(moment_blocks):
+                self._add_moment_tangent(i, H_)
             assembly.finish_matrix(self.A)
             self._bc_applied = False
         return out
 
-    def _add_moment_tangent(self, mo, H):
-        """Add H (3×3, w.r.t. the chord) for the node pair (prev, end): [[H, −H], [−H, H]] on translations."""
-        if self.comm.rank != 0:
+    def _moment_ranks(self):
+        """(n_moments,) rank that adds each end moment's tangent block: the lowest rank holding both of its
+        nodes (the rank of the patch's last element always does)."""
+        g2l = self.layout.global_to_local
+        mine = np.array([self.comm.rank if g2l[mo.prev] >= 0 and g2l[mo.end] >= 0 else self.comm.size
+                         for mo in self.scene.moments], dtype=np.int64)
+        out = np.empty_like(mine)
+        self.comm.Allreduce(mine, out, op=MPI.MIN)
+        return out
+
+    def _add_moment_tangent(self, i, H):
+        """Add H (3×3, w.r.t. the chord) for the node pair (prev, end) of moment i: [[H, −H], [−H, H]] on
+        translations (on one rank; PETSc sends ghost rows to their owners)."""
+        if self.comm.rank != self._moment_rank[i]:
             return
+        mo = self.scene.moments[i]
         pos = [list(self.comps).index(c) for c in range(3) if c in self.comps]
         comp3 = [c for c in range(3) if c in self.comps]
         Hb = H[np.ix_(comp3, comp3)]

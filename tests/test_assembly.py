@@ -1,9 +1,5 @@
 """Assembly against an independent scipy.sparse construction; Dirichlet rows; 1 vs 2 MPI ranks."""
 import importlib.util
-import os
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +10,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from isofin_fx import assembly as asm
+from mpi_launch import run_mpi
 
 HERE = Path(__file__).resolve().parent
 _spec = importlib.util.spec_from_file_location("mpi_assembly_check", HERE / "mpi_assembly_check.py")
@@ -173,29 +170,12 @@ def test_bad_input():
         asm.apply_dirichlet(A, b, [0, 1, 2], values=[1.0, 2.0])
 
 
-def _mpirun():
-    exe = shutil.which("mpirun") or "/usr/bin/mpirun"
-    if not os.path.exists(exe):
-        pytest.skip("mpirun not found")
-    return exe
-
-
 @pytest.mark.mpi
 def test_mpi_two_ranks_match_serial(tmp_path):
-    exe = _mpirun()
-    env = dict(os.environ, PYTHONPATH=str(HERE.parent) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     results = {}
     for n in (1, 2):
         out = tmp_path / f"n{n}.npz"
-        cmd = [exe, "--allow-run-as-root", "--oversubscribe", "-n", str(n), sys.executable,
-               str(HERE / "mpi_assembly_check.py"), str(out), "7", "3"]
-        try:
-            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
-        except subprocess.TimeoutExpired:
-            pytest.fail(f"mpirun -n {n} timed out after 120 s")
-        if proc.returncode != 0 and n == 1 and not out.exists():
-            pytest.skip(f"mpirun is unusable here: {proc.stderr.strip()[-500:]}")
-        assert proc.returncode == 0, proc.stderr[-2000:]
+        run_mpi(n, HERE / "mpi_assembly_check.py", out, 7, 3, timeout=120)
         results[n] = np.load(out)
     one, two = results[1], results[2]
     assert int(two["n_ranks"]) == 2
