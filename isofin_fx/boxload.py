@@ -812,8 +812,8 @@ def _peak_rss_mb():
 
 def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, name="run", options=None,
                  progress=True, xdmf=True, xdmf_every=1, energy_density=True, effects=None, stream=None,
-                 unsupported="drop", grip="pin"):
-    """Run a box test on ``nm`` and write its results.
+                 unsupported="drop", grip="pin", comm=None):
+    """Run a box test on ``nm`` and write its results (on ``comm``, default MPI.COMM_WORLD).
 
     Load stepping (``n_steps`` nominal increments to ``max_strain``) by :func:`solve_steps` with
     ``options`` (:class:`EnergyNewton`, default) or by ``solvers.solve`` if ``options`` is a
@@ -836,7 +836,7 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
     bl = box_scene(nm, mode, max_strain, effects=effects, unsupported=unsupported, grip=grip)
     nm = bl.nm
     t0 = time.perf_counter()
-    problem = Problem(bl.scene)
+    problem = Problem(bl.scene) if comm is None else Problem(bl.scene, comm=comm)
     t_setup = time.perf_counter() - t0
     root = problem.comm.rank == 0  # under MPI: rank 0 writes the CSV/JSON and prints; XDMF is collective
     progress = progress and root
@@ -849,7 +849,7 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
         table = StepTable(out_dir / f"{name}.csv", cols) if root else None
         if xdmf:
             sampler = Sampler(nm.model)
-            series = XDMFSeries(out_dir / f"{name}.xdmf", sampler.points, sampler.segments)
+            series = XDMFSeries(out_dir / f"{name}.xdmf", sampler.points, sampler.segments, comm=problem.comm)
     t_write = [0.0]
     last = [None]
 
