@@ -297,6 +297,11 @@ class Problem:
 
 
 def _direct_solver(comm, A, prefix):
+    opts = PETSc.Options()
+    if not opts.hasName(f"{prefix}mat_mumps_icntl_14"):
+        # MUMPS workspace margin in % of its estimate (MUMPS's default 20): on 2 ranks a 242k-DOF network
+        # overflowed it (INFOG(1) = -9, numerical pivoting needs more than the analysis predicts)
+        opts.setValue(f"{prefix}mat_mumps_icntl_14", 100)
     ksp = PETSc.KSP().create(comm)
     ksp.setOptionsPrefix(prefix)
     ksp.setType("preonly")

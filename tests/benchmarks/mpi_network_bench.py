@@ -1,0 +1,52 @@
+"""Biaxial run of a generated network on any number of ranks: set-up and Newton-iteration timings, memory.
+
+Usage: [mpirun -n N python -m mpi4py] tests/benchmarks/mpi_network_bench.py OUT.json N_FIBRES [N_STEPS] [STRAIN]
+
+The network is ``voronoi_network`` at the density of meshes/voronoi60_seed1 (60 seeds in the unit box give
+~310 fibres) scaled up in volume: n_seeds = 60·N_FIBRES/310 in a cube of side (n_seeds/60)^(1/3), so fibre
+lengths, elements per fibre and DOFs per fibre stay those of the paper-sized network (φ = 0.75 %).  Larger
+boxes lose fewer fibres at their faces, so the count comes out up to ~1.3× N_FIBRES (the JSON has the actual
+count and DOFs).  BIAX to
+STRAIN (default 1 %) in N_STEPS (default 2) with the production Newton settings (boxload.EnergyNewton).
+Rank 0 writes a JSON dict (times in seconds, memory in MB: peak RSS per rank).
+"""
+import sys
+import time
+
+
+def main(out, n_fibres, n_steps=2, strain=0.01):
+    from mpi4py import MPI
+
+    from isofin_fx.boxload import run_box_test
+    from isofin_fx.io import write_json
+    from isofin_fx.junctions import build_model
+    from isofin_fx.network import voronoi_network
+
+    comm = MPI.COMM_WORLD
+    n_seeds = max(4, round(60 * n_fibres / 310))
+    side = (n_seeds / 60) ** (1 / 3)
+    t0 = time.perf_counter()
+    net = voronoi_network(n_seeds, 1, box=((0, 0, 0), (side,) * 3), volume_fraction=0.0075)
+    t_net = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    nm = build_model(net)
+    t_model = time.perf_counter() - t0
+    run = run_box_test(nm, "BIAX", strain, n_steps, progress=False)
+    s = run.summary
+    rss = comm.gather(s["peak_rss_mb"], root=0)
+    if comm.rank == 0:
+        n_eval = s["newton_iterations"] + s["n_steps_converged"]
+        write_json(out, dict(
+            ranks=comm.size, n_fibres=len(net.fibres), n_seeds=n_seeds, side=side, n_dofs=s["n_dofs"],
+            n_nodes=s["n_nodes"], effects=s["effects"], steps=s["n_steps_converged"],
+            final_strain=s["final_strain"], newton_iterations=s["newton_iterations"],
+            t_network=t_net, t_model=t_model, t_problem_setup=s["setup_time"], wall_run=s["wall_time"],
+            t_kernel_assembly=s["time_kernel_assembly"], t_solve=s["time_solve"],
+            t_per_iteration=(s["time_kernel_assembly"] + s["time_solve"]) / max(s["newton_iterations"], 1),
+            t_per_evaluation=s["time_kernel_assembly"] / max(n_eval, 1),
+            t_per_solve=s["time_solve"] / max(s["newton_iterations"], 1),
+            peak_rss_mb_per_rank=rss, peak_rss_mb_total=sum(rss), error=s["error"]))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], int(sys.argv[2]), *(int(a) for a in sys.argv[3:4]), *(float(a) for a in sys.argv[4:5]))
