@@ -504,8 +504,8 @@ def _peak_rss_mb():
 
 def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, name="run", options=None,
                  progress=True, xdmf=True, xdmf_every=1, energy_density=True, effects=None, stream=None,
-                 unsupported="drop", grip="pin"):
-    """Run a box test on ``nm`` and write its results.
+                 unsupported="drop", grip="pin", comm=None):
+    """Run a box test on ``nm`` and write its results (on ``comm``, default MPI.COMM_WORLD).
 
     Load stepping (``n_steps`` nominal increments to ``max_strain``) by ``solvers.solve`` with
     ``options`` (default ``NewtonOptions.for_networks()``).  Each converged step is appended to ``out_dir/name.csv`` (one flushed row per
@@ -527,17 +527,19 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
     bl = box_scene(nm, mode, max_strain, effects=effects, unsupported=unsupported, grip=grip)
     nm = bl.nm
     t0 = time.perf_counter()
-    problem = Problem(bl.scene)
+    problem = Problem(bl.scene) if comm is None else Problem(bl.scene, comm=comm)
     t_setup = time.perf_counter() - t0
+    root = problem.comm.rank == 0  # under MPI: rank 0 writes the CSV/JSON and prints; XDMF is collective
+    progress = progress and root
     cols = step_columns(bl)
     rows = []
     table = series = sampler = None
     if out_dir is not None:
         out_dir = Path(out_dir)
-        table = StepTable(out_dir / f"{name}.csv", cols)
+        table = StepTable(out_dir / f"{name}.csv", cols) if root else None
         if xdmf:
             sampler = Sampler(nm.model)
-            series = XDMFSeries(out_dir / f"{name}.xdmf", sampler.points, sampler.segments)
+            series = XDMFSeries(out_dir / f"{name}.xdmf", sampler.points, sampler.segments, comm=problem.comm)
     t_write = [0.0]
     last = [None]
 
@@ -597,7 +599,7 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
     summary = summarise(bl, problem, rows, wall, t_setup, t_write[0], error)
     summary["xdmf_steps"] = written["n"]
     summary["xdmf_error"] = written["failed"]
-    if out_dir is not None:
+    if out_dir is not None and root:
         write_json(Path(out_dir) / f"{name}_summary.json", summary)
     return BoxRun(rows, cols, summary, bl, problem, kept, error)
 

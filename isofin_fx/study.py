@@ -98,12 +98,12 @@ def _network_model(degree, n_elements):
 def _run_network(degree, n_elements, n_gauss, n_steps, options):
     import time
 
-    from .boxload import EnergyNewton, run_box_test
+    from .boxload import run_box_test
     if n_gauss is not None:
         raise ValueError("the network case takes no n_gauss (build_model sets the Gauss rule)")
     t0 = time.perf_counter()
     nm = _network_model(degree, n_elements)
-    opt = options or EnergyNewton(etol=1e-14, noise_hits=2, fallback=None)  # verification settings
+    opt = options or NewtonOptions.for_networks(etol=1e-14, noise_hits=2, fallback=None)  # verification settings
     run = run_box_test(nm, "BIAX", NETWORK["strain"], n_steps or NETWORK["n_steps"], options=opt,
                        progress=False, xdmf=False)
     ok = run.error is None and abs(run.rows[-1]["strain"] - NETWORK["strain"]) <= 1e-12
@@ -118,7 +118,7 @@ def run_case(case, degree, n_elements, n_gauss=None, n_steps=None, options=None,
 
     degree, n_elements : p and elements per patch (network: per unit length); n_gauss : Gauss points per
     span (None: p + 1); n_steps : load steps (None: the benchmark's default); options : Newton options
-    (``solvers.NewtonOptions``; network: ``boxload.EnergyNewton``); free_stretch : clamp with free axial
+    (``solvers.NewtonOptions``; network: ``NewtonOptions.for_networks``); free_stretch : clamp with free axial
     strain (mainspring, bend45; ``Scene.clamp``); reference : overrides the case's reference value.
     """
     steps = dict(mainspring=8, bend45=6)

@@ -128,7 +128,7 @@ def _tip_force_cantilever(L, radius, E, P_factor, n_steps=4):
 @pytest.mark.parametrize("factor", [1e-6, 1e6])
 def test_scale_invariance_modulus(factor):
     """E → factor·E with loads → factor·loads, for an end moment (roll-up to a circle) and a dead tip load
-    (P = 3 EI/L²): the same Newton iterations, displacements unchanged and energies scaled by factor to
+    (P = 3 EI/L²): the same steps and Newton iterations (±1 at round-off), displacements unchanged and energies scaled by factor to
     1e-10 relative (the equations are homogeneous of degree 1 in E and the loads); the internal forces at one
     state scale by factor to 1e-12.  (Internal forces from each run's own state agree only to ~1e-10: the
     membrane stiffness EA/h amplifies the 1e-15 differences of the states.)"""
@@ -137,7 +137,9 @@ def test_scale_invariance_modulus(factor):
         return r["res"], r["pb"]
     for build in (roll_up, lambda E: _tip_force_cantilever(1.0, 1e-2, E, 3.0)[:2]):
         (a, pa), (b, pb) = build(1e6), build(1e6 * factor)
-        assert [r.iterations for r in a] == [r.iterations for r in b]
+        # the same steps; iterations equal up to one where a residual sits at the tolerance (1e±6 is not a
+        # power of 2, so the two runs round differently)
+        assert len(a) == len(b) and all(abs(ra.iterations - rb.iterations) <= 1 for ra, rb in zip(a, b))
         for ra, rb in zip(a, b):
             assert np.abs(rb.U - ra.U).max() <= 1e-10 * np.abs(ra.U).max() + 1e-300
             assert rb.energy.sum() / factor == pytest.approx(ra.energy.sum(), rel=1e-10, abs=1e-300)
@@ -149,10 +151,11 @@ def test_scale_invariance_modulus(factor):
 @pytest.mark.parametrize("factor", [1e-6, 1e6])
 def test_scale_invariance_length(factor):
     """All lengths → factor·lengths (L, r; moment ∝ EI/L ∝ factor³, force ∝ EI/L² ∝ factor²): displacements
-    scale by factor and energies by factor³, to 1e-10 relative, with the same Newton iterations."""
+    scale by factor and energies by factor³, to 1e-10 relative, with the same Newton iterations (±1)."""
     a = run_roll_up(1.0, 1e-3, 10, 8)
     b = run_roll_up(1.0, 1e-3 * factor, 10, 8, L=factor)
-    assert [r.iterations for r in a["res"]] == [r.iterations for r in b["res"]]
+    assert len(a["res"]) == len(b["res"]) and all(abs(ra.iterations - rb.iterations) <= 1
+                                                  for ra, rb in zip(a["res"], b["res"]))  # ±1: see above
     for ra, rb in zip(a["res"], b["res"]):
         assert np.abs(rb.U[:, :3] / factor - ra.U[:, :3]).max() <= 1e-10 * np.abs(ra.U[:, :3]).max() + 1e-300
         assert rb.energy.sum() / factor**3 == pytest.approx(ra.energy.sum(), rel=1e-10, abs=1e-300)
