@@ -95,6 +95,8 @@ def _check_strain(max_strain):
         raise ValueError(f"max_strain must be a finite number, got {max_strain!r}")
     if max_strain == 0:
         raise ValueError("max_strain must be non-zero")
+    if max_strain <= -1:
+        raise ValueError(f"max_strain must be > -1 (a nominal strain of -1 or less inverts the box), got {max_strain}")
     return float(max_strain)
 
 
@@ -104,9 +106,16 @@ def face_nodes(X, box_lo, box_hi, face, tol=FACE_TOL):
     if face not in _FACE_AXIS:
         raise ValueError(f"unknown face {face!r}; expected one of {list(FACES)}")
     lo, hi = np.asarray(box_lo, float), np.asarray(box_hi, float)
+    X = np.asarray(X, dtype=float)
+    if X.ndim != 2 or X.shape[1] != 3 or lo.shape != (3,) or hi.shape != (3,):
+        raise ValueError(f"face_nodes needs points (n, 3) and box corners (3,), got {X.shape}, {lo.shape}, {hi.shape}")
+    if not np.all(hi > lo):
+        raise ValueError(f"box_hi must exceed box_lo in every coordinate, got {lo.tolist()} and {hi.tolist()}")
+    if not (math.isfinite(tol) and tol >= 0):
+        raise ValueError(f"face tolerance must be finite and >= 0, got {tol}")
     axis, side = _FACE_AXIS[face]
     plane = hi[axis] if side else lo[axis]
-    return np.flatnonzero(np.abs(np.asarray(X)[:, axis] - plane) <= tol * float((hi - lo).max()))
+    return np.flatnonzero(np.abs(X[:, axis] - plane) <= tol * float((hi - lo).max()))
 
 
 @dataclass

@@ -278,6 +278,8 @@ class Sampler:
     """
 
     def __init__(self, model, per_element=8, roles=("beam", "fibre", "arc")):
+        if isinstance(per_element, bool) or not isinstance(per_element, int) or per_element < 1:
+            raise ValueError(f"per_element must be an integer >= 1, got {per_element!r}")
         rows, cols, vals, tvals = [], [], [], []
         segs, role, fibre, patch, elem = [], [], [], [], []
         n = 0
