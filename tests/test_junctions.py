@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,15 +15,14 @@ from isofin_fx.network import FibreNetwork, load_mat, voronoi_network
 from isofin_fx.problem import Problem
 from isofin_fx.scene import Scene
 from isofin_fx.solvers import NewtonOptions, solve
+from reference_data import reference_network
 
-REPO = Path(__file__).parents[1]
-CASE2 = REPO.parent / "shared" / "data" / "isofin-networks" / "straight" / "Case2.mat"
 ULP = np.finfo(float).eps  # ulp of coordinates in [1, 2); coordinates here are in [0, 1]
 
 
 @pytest.fixture(scope="module")
 def case2():
-    net = load_mat(CASE2)
+    net = load_mat(reference_network("straight", "Case2.mat"))
     return net, build_model(net, radius=1e-3)
 
 

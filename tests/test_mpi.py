@@ -20,6 +20,7 @@ import pytest
 
 from isofin_fx.io import read_csv
 from mpi_launch import run_mpi
+from reference_data import reference_network
 from test_io import read_h5, xdmf_datasets
 
 HERE = Path(__file__).resolve().parent
@@ -33,8 +34,7 @@ pytestmark = pytest.mark.mpi
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     """{n_ranks: output directory} of the serial and the 2-rank run of every case."""
-    if not (HERE.parents[1] / "shared" / "data" / "isofin-networks" / "straight" / "Case2.mat").exists():
-        pytest.skip("reference networks not found (../shared/data/isofin-networks)")
+    reference_network("straight", "Case2.mat")  # skips where ../shared is absent
     out = {}
     for n in (0, 2):
         out[n] = tmp_path_factory.mktemp(f"mpi{n}")

@@ -3,7 +3,6 @@ equilibrium, energy fractions, bridging fibres, biaxial runs of straight and und
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,9 +14,8 @@ from isofin_fx.junctions import Undulation, build_model
 from isofin_fx.network import FibreNetwork, load, load_mat, voronoi_network
 from isofin_fx.problem import Problem
 from isofin_fx.solvers import NewtonOptions, solve
+from reference_data import reference_network
 
-REPO = Path(__file__).parents[1]
-CASE2 = REPO.parent / "shared" / "data" / "isofin-networks" / "straight" / "Case2.mat"
 TIGHT = NewtonOptions.for_networks(etol=1e-14, noise_hits=2, fallback=None)  # verification settings
 
 
@@ -127,7 +125,7 @@ def test_reaction_is_the_energy_derivative(small):
 
 @pytest.fixture(scope="module")
 def case2_runs(tmp_path_factory):
-    net = load_mat(CASE2)
+    net = load_mat(reference_network("straight", "Case2.mat"))
     out = tmp_path_factory.mktemp("biax")
     runs = {}
     for name, und in (("straight", None), ("undulated", Undulation(0.025, relative=True, seed=1))):
@@ -246,7 +244,7 @@ def test_unsupported_parts(small):
     """Case2 under BIAX has one part hanging from a single x = 1 node (fibres 69, 71, 72, 73, 137, 181):
     found, dropped by default, ValueError with unsupported='raise'.  Under UAX (y faces free too) the
     30-seed network loses the parts touching only y and z faces."""
-    net = load_mat(CASE2)
+    net = load_mat(reference_network("straight", "Case2.mat"))
     nm = build_model(net, radius=1e-3)
     assert unsupported_fibres(nm, "BIAX") == [69, 71, 72, 73, 137, 181]
     with pytest.raises(ValueError, match="fewer than 2 constrained"):

@@ -3,8 +3,6 @@ p = 5, h = 0.025, r = 1e-3, BIAX; 18 864 DOFs): kernels + assembly of residual a
 MUMPS factorisation + solve, and one whole iteration (issue target: < 0.2 s).  DOFs go into ``extra_info``.
 `make bench` runs them with timings; the normal test command runs each once as a smoke test.
 """
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -12,16 +10,14 @@ from isofin_fx.boxload import box_scene
 from isofin_fx.junctions import build_model
 from isofin_fx.network import load_mat
 from isofin_fx.problem import Problem
+from reference_data import reference_network
 
-CASE2 = Path(__file__).parents[2].parent / "shared" / "data" / "isofin-networks" / "straight" / "Case2.mat"
 LAM = 0.02  # 1 % biaxial strain (max_strain 0.5)
 
 
 @pytest.fixture(scope="module")
 def case2():
-    if not CASE2.exists():
-        pytest.skip(f"reference network not found: {CASE2}")
-    nm = build_model(load_mat(CASE2), radius=1e-3, degree=5, h=0.025)
+    nm = build_model(load_mat(reference_network("straight", "Case2.mat")), radius=1e-3, degree=5, h=0.025)
     pb = Problem(box_scene(nm, "BIAX", 0.5).scene)
     return pb, pb.impose(np.zeros((pb.n_nodes, 4)), LAM)
 
