@@ -33,13 +33,15 @@ The control points on x = 0 and y = 0 are fixed (translations and twist); those 
 (ε, 0, 0) and those on y = 1 by (0, ε, 0) (grips: no transverse motion, no twist); z faces free.  The
 strain ε goes to ``--max-strain`` (0.5) in ``--steps`` (100) load increments with Newton's method and
 halving cut-backs.  ``--criterion``: ``energy`` (default, ``NewtonOptions.for_networks()``): |du·R| ≤ 1e-12 of the
-step's first iteration, or the residual at its round-off floor (measured each step), or, at
+step's first update, or the residual at its round-off floor (measured each step), or, at
 instabilities ("fallback" steps, counted), the best iterate if its residual ratio is below the
 reference code's 5e-3.  The junction arcs are ~1e10 times stiffer than the fibres' bending, so the
-residual cannot fall below ~1e-6 and fixed relative tolerances fail; ``tight``: ``solvers.NewtonOptions`` with rtol = 1e-6,
-utol = 1e-9; ``paper``: the reference code's ratio tests.  Parts of the network that the grips do not
-hold (e.g. a cluster hanging from one face node: a mechanism that carries no load) are removed and
-listed.
+residual cannot fall below ~1e-6 and fixed relative tolerances fail; ``tight``: ``solvers.NewtonOptions``
+with rtol = 1e-6, utol = 1e-9; ``paper``: the reference code's ratio tests.  ``--tangent``: ``mip``
+(default: the mixed-integration-point tangent, fewer iterations) or ``exact``.  Parts of the network that
+the grips do not hold (e.g. a cluster hanging from one face node: a mechanism that carries no load) are
+removed and listed.  Each CSV row also holds ``min_tangent_cos``: where it nears −1 a fibre folds back on
+itself and the beam's frame approaches its singularity (slow or fallback steps).
 
 Printed and written (in ``--out``/<case>/)
 ------------------------------------------
