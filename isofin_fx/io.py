@@ -295,7 +295,7 @@ class Sampler:
             u = np.concatenate([u[:1], u.reshape(len(spans), -1)[:, 1:].ravel()])
             span, R = nurbs.nurbs_basis(c.knots, p, c.weights, u, 0)
             local = span[:, None] - p + np.arange(p + 1)
-            sgn = np.where(np.einsum("ik,ik->i", pt.tangents, model.directions[pt.nodes]) >= 0.0, 1.0, -1.0)
+            sgn = model.twist_signs(pid)
             k = len(u)
             rows.append(np.repeat(np.arange(n, n + k), p + 1))
             cols.append(pt.nodes[local].ravel())

@@ -81,7 +81,11 @@ class Patch:
     terms: tuple = (True, True, True)  # membrane, bending, torsion
     factor: float = 1.0  # stiffness multiplier (100 for arcs and strips)
     fibre: int = -1  # id of the network fibre a patch belongs to (-1: none)
-    tangents: np.ndarray = None  # (n_cp, 3) unit tangents at the Greville abscissae (set by add_patch)
+    tangents: np.ndarray = None  # (n_cp, 3) unit tangents at the Greville abscissae (computed if not given)
+
+    def __post_init__(self):
+        if self.tangents is None:
+            self.tangents = _control_point_tangents(self.curve)
 
 
 @dataclass
@@ -95,6 +99,12 @@ class Model:
     @property
     def n_nodes(self):
         return len(self.X)
+
+    def twist_signs(self, index):
+        """(n_cp,) ±1 per control point of patch ``index``: the sign of its tangent there against the node's
+        direction (the twist θ of a node is about its direction; the patch sees sign · θ)."""
+        pt = self.patches[index]
+        return np.where(np.einsum("ik,ik->i", pt.tangents, self.directions[pt.nodes]) >= 0.0, 1.0, -1.0)
 
     def _new_nodes(self, points, dirs):
         start = len(self.X)
@@ -223,11 +233,9 @@ def _patch_topology(model, index, cache):
     s = pt.section
     mem, ben, tor = pt.terms
     coef = np.array([E * s.A * mem, E * s.I3 * ben, E * s.I2 * ben, G * s.J * tor])
-    # twist sign of each incidence: tangent of this patch at the control point vs the node's direction
-    tang = pt.tangents if pt.tangents is not None else _control_point_tangents(c)
-    sg = np.where(np.einsum("ik,ik->i", tang, model.directions[pt.nodes]) >= 0.0, 1.0, -1.0)
+    sg = model.twist_signs(index)
     return dict(C=C, intervals=intervals, w=c.weights[local],
-                Xe=c.points[local], D0=np.broadcast_to(tang[0], (n_el, 3)),  # start tangent (Greville 0)
+                Xe=c.points[local], D0=np.broadcast_to(pt.tangents[0], (n_el, 3)),  # start tangent (Greville 0)
                 cells=pt.nodes[local], sign=sg[local], coef=np.tile(coef, (n_el, 1)),
                 patch=np.full(n_el, index), role=np.full(n_el, ROLES.index(pt.role)))
 
