@@ -40,8 +40,9 @@ residual cannot fall below ~1e-6 and fixed relative tolerances fail; ``tight``: 
 with rtol = 1e-6, utol = 1e-9; ``paper``: the reference code's ratio tests.  ``--tangent``: ``mip``
 (default: the mixed-integration-point tangent, fewer iterations) or ``exact``.  Parts of the network that
 the grips do not hold (e.g. a cluster hanging from one face node: a mechanism that carries no load) are
-removed and listed.  Each CSV row also holds ``min_tangent_cos``: where it nears −1 a fibre folds back on
-itself and the beam's frame approaches its singularity (slow or fallback steps).
+removed and listed.  Each CSV row also holds ``min_tangent_cos``, the largest turn of a tangent within the
+step (the beam's frames are rebased on the converged state after every step, ``NewtonOptions.rebase``: Bauer's
+frame is singular where a tangent reverses, as at a fibre folding back at a grip).
 
 Printed and written (in ``--out``/<case>/)
 ------------------------------------------

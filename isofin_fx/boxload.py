@@ -28,8 +28,9 @@ all faces sum to −(residual on the free DOFs): the global balance of :func:`st
 Results of a converged step (:func:`step_row`): the force on every constrained face, the nominal stress
 σ/E = F/(A E) of each loaded face (A the face area of the reference box; for SSX the shear stress on x1),
 the energies of fibres (role "fibre" only, arcs and strips excluded, §9) by term and their fractions, the
-arc and strip energies, Newton iterations and times, and ``min_tangent_cos`` (Problem.tangent_reversal: a
-fibre folding back towards its reference tangent's opposite, where the beam's frame is singular).
+arc and strip energies, Newton iterations and times, and ``min_tangent_cos`` (Problem.tangent_reversal
+before the step's frames were rebased: the largest turn of a tangent within the step when frames are
+rebased every step, the turn from the reference with ``NewtonOptions(rebase=None)``).
 
 Bridging fibres (§7): fibres whose two ends lie on two different constrained faces ("direct"), and chains
 of two fibres through one junction that join two different constrained faces ("two-fibre").  They are
@@ -53,7 +54,6 @@ import scipy.sparse as sp
 
 from .io import Sampler, StepTable, XDMFSeries, write_json
 from .junctions import NetworkModel
-from .kernels import NO_LIN, element_kernel
 from .model import ROLES
 from .network import FACE_TOL
 from .problem import Problem
@@ -61,7 +61,7 @@ from .scene import Scene
 from .solvers import ConvergenceError, NewtonOptions, solve
 
 __all__ = ["FACES", "MODES", "GRIPS", "BoxLoad", "BoxRun", "face_nodes", "box_scene", "run_box_test", "unsupported_fibres",
-           "patch_forces", "bridging_fibres", "transition_strain"]
+           "bridging_fibres", "transition_strain"]
 
 FACES = ("x0", "x1", "y0", "y1", "z0", "z1")
 _FACE_AXIS = {f: (i // 2, i % 2) for i, f in enumerate(FACES)}
@@ -339,35 +339,6 @@ def bridging_fibres(nm, bl):
 
 
 # ------------------------------------------------------------------------------------------------------------
-# per-patch evaluations (element kernel on subsets of the problem's element groups)
-# ------------------------------------------------------------------------------------------------------------
-
-def patch_forces(problem, U, patches):
-    """Internal forces (n_nodes, 4) of the elements of ``patches`` only, at state U (zeros on components
-    that are not DOFs).  Summed over all of ``patches``."""
-    patches = np.asarray(sorted(set(int(p) for p in patches)), dtype=np.int64)
-    X = problem.scene.model.X
-    U = np.ascontiguousarray(U, dtype=float)
-    out = np.zeros((problem.n_nodes, problem.bs))
-    for g in problem.groups:
-        sel = np.flatnonzero(np.isin(g.patch, patches))
-        if len(sel) == 0:
-            continue
-        nen = g.cells.shape[1]
-        nd = problem.bs * nen
-        Fe = np.zeros((len(sel), nd))
-        En = np.zeros((len(sel), 3))
-        take = lambda a: np.ascontiguousarray(a[sel])  # noqa: E731
-        element_kernel(X, U, take(g.cells), take(g.sign), take(g.R), take(g.wq), take(g.Q), take(g.nA),
-                       take(g.Mr), take(g.coef), problem.comps, 1, np.zeros((1, 1, 1)), Fe, En, NO_LIN, False)
-        idx = g.cells[sel]
-        np.add.at(out, idx, Fe.reshape(len(sel), nen, problem.bs))
-    full = np.zeros((problem.n_nodes, 4))
-    full[:, problem.comps] = out
-    return full
-
-
-# ------------------------------------------------------------------------------------------------------------
 # step results
 # ------------------------------------------------------------------------------------------------------------
 
@@ -427,7 +398,8 @@ def step_row(bl, problem, res):
                iterations=res.iterations, residual=res.residuals[-1] if res.residuals else 0.0,
                seconds=res.seconds, t_kernel_assembly=res.timings.get("kernel_assembly", 0.0),
                t_solve=res.timings.get("solve", 0.0), converged_by=res.timings.get("criterion", ""))
-    row["min_tangent_cos"], row["min_tangent_cos_patch"] = problem.tangent_reversal(res.U)
+    turn = res.timings.get("tangent_reversal")
+    row["min_tangent_cos"], row["min_tangent_cos_patch"] = problem.tangent_reversal(res.U) if turn is None else turn
     return row
 
 
@@ -456,7 +428,7 @@ def _bridge_shares(bl, problem, res, F):
         shares = {fc: 0.0 for fc in bl.loaded}
         if br and res.step > 0:
             fibres = {i for b in br for i in b["fibres"]}
-            pf = patch_forces(problem, res.U, [bl.nm.fibre_patch[i] for i in fibres])
+            pf = problem.patch_forces(res.U, [bl.nm.fibre_patch[i] for i in fibres])
             pnodes = {int(n) for i in fibres for n in bl.nm.model.patches[bl.nm.fibre_patch[i]].nodes}
             for face, c in bl.loaded:
                 nodes = {n for n in pnodes if bl.owner.get((n, c)) == face}

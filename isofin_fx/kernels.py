@@ -27,6 +27,16 @@ rational in y and linear in m, so the gradient and Hessian of W in q follow exac
 scalars w, u, v (hand-derived; near t = −T, |y| + y1 is formed without cancellation).  Element residuals are
 exact gradients of the energy and tangents exact Jacobians.
 
+The smallest rotation Λ(T, t) is singular at t = −T (|y| + y1 → 0): a fibre folding back on itself makes
+the twist parametrisation degenerate.  :func:`rebase_frames` therefore moves the frames of Gauss points onto
+the current directors (T, A2, A3 ← t, a2, a3 of a converged state; Problem.update_frames does it for all
+points after each load step); the strain-free quantities (|A1|, A2·A11, A3·A11) stay those of the
+reference, and the frame's own data enter through F = (T'·A2, T'·A3, twist offset, torsion offset):
+
+    ψ → ψ − F_ψ,   τ = ψ' + F_τ − u (y2 F3 − y3 F2) − v (y2 m3 − y3 m2),
+
+so that at the rebasing state the directors, the strains and the energy are unchanged.
+
 Element data are grouped: all elements of a group have the same number of nodes ``nen`` and Gauss points
 ``ng``.  Units are those of the inputs (consistent units are the caller's business).
 """
@@ -43,14 +53,16 @@ NO_LIN = np.zeros((1, 1, LIN))  # the ``lin`` argument of element_kernel when mi
 
 
 @numba.njit(**_fast)
-def point_energy(y, m, psi, psi1, nA, M2, M3, ka, kb2, kb3, kt, order, J, grad, hess, lin, mip):
+def point_energy(y, m, psi, psi1, nA, M2, M3, F2, F3, ka, kb2, kb3, kt, order, J, grad, hess, lin, mip):
     """Energy density of one Gauss point in frame coordinates, with its gradient and Hessian.
 
     Parameters
     ----------
-    y, m : (3,) a1 and a11 in the reference frame (T, A2, A3) of the point.
-    psi, psi1 : twist ψ and its ξ-derivative ψ' [rad, rad per unit ξ].
-    nA : |A1| of the reference; M2, M3 : A2·A11, A3·A11 of the reference.
+    y, m : (3,) a1 and a11 in the frame (T, A2, A3) of the point (the reference frame, or the frame the
+        point was rebased to, see :func:`rebase_frames`).
+    psi, psi1 : twist ψ relative to that frame and ψ' plus the frame's torsion offset [rad, rad per unit ξ].
+    nA : |A1| of the reference; M2, M3 : A2·A11, A3·A11 of the reference (the strain-free curvatures).
+    F2, F3 : T'·A2, T'·A3 of the frame (M2/nA, M3/nA for the reference frame).
     ka, kb2, kb3, kt : EA, E I3, E I2 and G Ip (already multiplied by the term switches; 0 drops a term).
     order : 0 energy only, 1 also ``grad``, 2 also ``hess``.
     J : (12, 13) work array.  grad : (8,) and hess : (8, 8) outputs, derivatives with respect to
@@ -81,7 +93,7 @@ def point_energy(y, m, psi, psi1, nA, M2, M3, ka, kb2, kb3, kt, order, J, grad, 
     k = m0 * w + rho * v
     gB = m1 - y1 * k
     gC = m2 - y2 * k
-    sM = (y1 * M3 - y2 * M2) / nA
+    sM = y1 * F3 - y2 * F2
     sm = y1 * m2 - y2 * m1
     tau = psi1 - u * sM - v * sm
     cp, sp = np.cos(psi), np.sin(psi)
@@ -119,8 +131,8 @@ def point_energy(y, m, psi, psi1, nA, M2, M3, ka, kb2, kb3, kt, order, J, grad, 
         dk2[i] = cp * gyB + sp * gyC
         dk3[i] = -sp * gyB + cp * gyC
         dt[i] = -sM * gu[i] - sm * gv[i]
-    dt[1] -= u * M3 / nA + v * m2
-    dt[2] += u * M2 / nA + v * m1
+    dt[1] -= u * F3 + v * m2
+    dt[2] += u * F2 + v * m1
     # m-gradients: ∂g_B/∂m = e_1 − y1 km, ∂g_C/∂m = e_2 − y2 km with km = ∂k/∂m = (w, y1 v, y2 v)
     gmB0, gmB1, gmB2 = -y1 * w, 1.0 - y1 * y1 * v, -y1 * y2 * v
     gmC0, gmC1, gmC2 = -y2 * w, -y1 * y2 * v, 1.0 - y2 * y2 * v
@@ -173,7 +185,7 @@ def point_energy(y, m, psi, psi1, nA, M2, M3, ka, kb2, kb3, kt, order, J, grad, 
     hdiag = (r2, y0 * y0 + y2 * y2, y0 * y0 + y1 * y1)  # n² − y_i², without cancellation
     ea = (0.0, a2, a3)  # a2 e_1 + a3 e_2
     rp = (0.0, m1, m2)  # ∇ρ
-    sMp = (0.0, M3 / nA, -M2 / nA)  # ∇σ_M
+    sMp = (0.0, F3, -F2)  # ∇σ_M
     smp = (0.0, m2, -m1)  # ∇σ_m (y part)
     for i in range(3):
         for j in range(i, 3):
@@ -262,7 +274,7 @@ def point_energy_planar(y, m, nA, kappa0, ka, kb, order, grad, hess):
 
 
 @numba.njit(parallel=True, **_fast)
-def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, coef, comps, order, Ke, Fe, En, lin, mip):
+def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, comps, order, Ke, Fe, En, lin, mip):
     """Residuals, tangents and energies of all elements of one group.
 
     Parameters
@@ -271,8 +283,10 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, coef, comps, order, Ke, 
     cells : (n_el, nen) node indices; sign : (n_el, nen) twist sign of each patch–node incidence (±1).
     R : (n_el, ng, 3, nen) rational basis, 1st and 2nd ξ-derivatives at the Gauss points.
     wq : (n_el, ng) quadrature weight × span length (integration in ξ).
-    Q : (n_el, ng, 3, 3) reference frame rows (T, A2, A3); nA : (n_el, ng) |A1|;
-    Mr : (n_el, ng, 2) A2·A11 and A3·A11.
+    Q : (n_el, ng, 3, 3) frame rows (T, A2, A3) (the reference frame unless rebased); nA : (n_el, ng)
+        |A1|; Mr : (n_el, ng, 2) A2·A11 and A3·A11 of the reference.
+    F : (n_el, ng, 4) frame data: T'·A2, T'·A3 of the frame, its twist offset and torsion offset (ψ enters
+        as ψ − F[2], ψ' as ψ' + F[3]); (M2/nA, M3/nA, 0, 0) for the reference frame (see :func:`rebase_frames`).
     coef : (n_el, 4) EA, E I3, E I2, G Ip per element (0 switches a term off).
     comps : (bs,) active nodal components among 0, 1, 2 (translations) and 3 (twist).
     order : 0 energies, 1 + residual Fe, 2 + tangent Ke.
@@ -366,9 +380,10 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, coef, comps, order, Ke, 
                     for i in range(3):
                         y[i] = Qg[i, 0] * a1x + Qg[i, 1] * a1y + Qg[i, 2] * a1z
                         m[i] = Qg[i, 0] * a11x + Qg[i, 1] * a11y + Qg[i, 2] * a11z
-                    Wm, Wb, Wt = point_energy(y, m, psi, psi1, nA[e, g], Mr[e, g, 0], Mr[e, g, 1],
-                                              coef[e, 0] * inA3, coef[e, 1] * inA3, coef[e, 2] * inA3,
-                                              coef[e, 3] * inA, order, J, gl, Hl, lin[e * mi, g * mi], mip)
+                    Wm, Wb, Wt = point_energy(y, m, psi - F[e, g, 2], psi1 + F[e, g, 3], nA[e, g], Mr[e, g, 0],
+                                              Mr[e, g, 1], F[e, g, 0], F[e, g, 1], coef[e, 0] * inA3,
+                                              coef[e, 1] * inA3, coef[e, 2] * inA3, coef[e, 3] * inA, order, J,
+                                              gl, Hl, lin[e * mi, g * mi], mip)
                 En[e, 0] += w * Wm
                 En[e, 1] += w * Wb
                 En[e, 2] += w * Wt
@@ -436,3 +451,49 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, coef, comps, order, Ke, 
                 for ri in range(nd):
                     for col in range(ri + 1, nd):
                         Ke[e, col, ri] = Ke[e, ri, col]
+
+
+def rebase_frames(Q, F, a1, a11, psi, psi1, threshold):
+    """Rebase the frames of the Gauss points whose tangent has turned past ``threshold`` from the frame's.
+
+    Parameters
+    ----------
+    Q : (n, 3, 3) frame rows (T, A2, A3) and F : (n, 4) frame data of :func:`element_kernel`, updated in
+        place at the selected points.
+    a1, a11 : (n, 3) current x' and x''; psi, psi1 : (n,) current twist ψ and ψ' (interpolated nodal values,
+        before the offsets of F).
+    threshold : rebase where the cosine T·t between the frame's and the current tangent is below it.
+
+    At a selected point the new frame is the current director triad (t, a2, a3), a_α = R(t, ψ − F_ψ)
+    Λ(T, t) A_α; F becomes (t'·a2, t'·a3, ψ, τ − ψ'), with τ the current torsional strain, so that the
+    kernel's directors, strains and energy at this state are unchanged (to round-off).  Returns the number
+    of rebased points.
+    """
+    y = np.einsum("nij,nj->ni", Q, a1)
+    m = np.einsum("nij,nj->ni", Q, a11)
+    n = np.linalg.norm(y, axis=1)
+    sel = np.flatnonzero(y[:, 0] < threshold * n)
+    if sel.size == 0:
+        return 0
+    y, m, n, Qs, Fs = y[sel], m[sel], n[sel], Q[sel], F[sel]
+    r2 = y[:, 1] ** 2 + y[:, 2] ** 2
+    D = np.where(y[:, 0] >= 0.0, n + y[:, 0], r2 / np.maximum(n - y[:, 0], 1e-300))  # |y| (1 + T·t), no cancellation
+    if np.any(D <= 1e-14 * n):
+        raise FloatingPointError("a tangent reversed exactly (t = -T) within one step: the frame cannot be "
+                                 "rebased; use smaller load steps")
+    u, v = 1.0 / D, 1.0 / (D * n)
+    t2, t3, s = y[:, 1] / n, y[:, 2] / n, n / D
+    # Λ(T, t) A2 and Λ(T, t) A3 in frame coordinates (columns of Λ(e1, t)), then the twist about t
+    b2 = np.stack([-t2, 1.0 - s * t2 * t2, -s * t2 * t3], axis=1)
+    b3 = np.stack([-t3, -s * t2 * t3, 1.0 - s * t3 * t3], axis=1)
+    dpsi = psi[sel] - Fs[:, 2]
+    c, sn = np.cos(dpsi)[:, None], np.sin(dpsi)[:, None]
+    a2 = np.einsum("nji,nj->ni", Qs, c * b2 + sn * b3)
+    a3 = np.einsum("nji,nj->ni", Qs, -sn * b2 + c * b3)
+    tau = (psi1[sel] + Fs[:, 3] - u * (y[:, 1] * Fs[:, 1] - y[:, 2] * Fs[:, 0])
+           - v * (y[:, 1] * m[:, 2] - y[:, 2] * m[:, 1]))
+    na1 = np.linalg.norm(a1[sel], axis=1)
+    Q[sel] = np.stack([a1[sel] / na1[:, None], a2, a3], axis=1)
+    F[sel] = np.stack([np.einsum("ni,ni->n", a11[sel], a2) / na1, np.einsum("ni,ni->n", a11[sel], a3) / na1,
+                       psi[sel], tau - psi1[sel]], axis=1)
+    return int(sel.size)

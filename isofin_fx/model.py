@@ -208,9 +208,10 @@ class ElementGroup:
     sign: np.ndarray  # (n_el, nen) twist signs
     R: np.ndarray  # (n_el, ng, 3, nen)
     wq: np.ndarray  # (n_el, ng)
-    Q: np.ndarray  # (n_el, ng, 3, 3)
-    nA: np.ndarray  # (n_el, ng)
-    Mr: np.ndarray  # (n_el, ng, 2)
+    Q: np.ndarray  # (n_el, ng, 3, 3) frame rows (T, A2, A3): the reference frame until rebased
+    nA: np.ndarray  # (n_el, ng) |A1|
+    Mr: np.ndarray  # (n_el, ng, 2) A2·A11, A3·A11 of the reference
+    F: np.ndarray  # (n_el, ng, 4) frame data (kernels.element_kernel, kernels.rebase_frames)
     coef: np.ndarray  # (n_el, 4): EA, E I3, E I2, G J (× factor, × term switches)
     patch: np.ndarray  # (n_el,) patch index
     role: np.ndarray  # (n_el,) role index into ROLES
@@ -273,8 +274,9 @@ def element_groups(model, n_gauss=None):
         A3 = np.einsum("egij,ej->egi", L, D[:, 2])
         Q = np.stack([T, A2, A3], axis=-2)
         Mr = np.stack([np.einsum("egk,egk->eg", A2, A11), np.einsum("egk,egk->eg", A3, A11)], axis=-1)
+        F = np.concatenate([Mr / nA[..., None], np.zeros(nA.shape + (2,))], axis=-1)
         wq = wg[None, :] * (d["intervals"][:, 1] - d["intervals"][:, 0])[:, None]
         groups.append(ElementGroup(**{k: np.ascontiguousarray(v) for k, v in dict(
-            cells=d["cells"], sign=d["sign"], R=R, wq=wq, Q=Q, nA=nA, Mr=Mr, coef=d["coef"], patch=d["patch"],
+            cells=d["cells"], sign=d["sign"], R=R, wq=wq, Q=Q, nA=nA, Mr=Mr, F=F, coef=d["coef"], patch=d["patch"],
             role=d["role"]).items()}))
     return groups

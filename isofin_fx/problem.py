@@ -12,7 +12,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from . import assembly
-from .kernels import LIN, NO_LIN, element_kernel
+from .kernels import LIN, NO_LIN, element_kernel, rebase_frames
 from .model import ROLES, element_groups
 from .scene import EFFECTS, infer_effects, split_effects
 
@@ -70,7 +70,7 @@ class Problem:
         # seconds in kernels and assembly (per evaluate), solve_linear (of which ``factor``: constraints +
         # factorisation), and the call counts
         self.timings = dict(kernel=0.0, assembly=0.0, evaluations=0, solve=0.0, solves=0, factor=0.0,
-                            factorisations=0)
+                            factorisations=0, rebased=0)
 
     @property
     def n_dofs(self):
@@ -124,6 +124,45 @@ class Problem:
         for buf in self._buffers:
             buf["lin"][..., -1] = 0.0
 
+    def _kernel(self, g, sel, U, order, Ke, Fe, En, coef=None, lin=NO_LIN, mip=False):
+        """Element kernel on the elements ``sel`` (slice or index array) of group ``g`` at state U."""
+        element_kernel(self.scene.model.X, U, g.cells[sel], g.sign[sel], g.R[sel], g.wq[sel], g.Q[sel],
+                       g.nA[sel], g.Mr[sel], g.F[sel], g.coef[sel] if coef is None else coef, self.comps, order,
+                       Ke, Fe, En, lin, mip)
+
+    def update_frames(self, U, threshold=0.0):
+        """Rebase the frames of all Gauss points onto the current directors at the converged state U
+        (:func:`~isofin_fx.kernels.rebase_frames`) when the tangent anywhere on a beam, fibre or arc has
+        turned past ``threshold`` (cosine, :meth:`tangent_reversal`) from its frame's tangent.
+
+        The smallest rotation Λ(T, t) of Bauer's frame is singular at t = −T, so a fibre folding back on
+        itself would otherwise degenerate its twist parametrisation.  All points move together: patches
+        sharing a node share its twist DOF, which stays meaningful only while their frames at the node are
+        rebased on the same state (rebasing some points alone makes the twist compensation of a rotation
+        jump between points, which stiffens the junctions).  The energy at U is unchanged; afterwards the
+        discrete frame field differs from the unrebased one by a rotation about t (the composition of
+        smallest rotations is path dependent), an O(discretisation error) change of the answers.  Spatial
+        effect sets only (the planar kernel has no such singularity, other sets no twist); ``threshold=None``
+        does nothing.  Returns the number of rebased Gauss points.
+        """
+        if threshold is None or self.dof_set != "spatial" or self.tangent_reversal(U)[0] >= threshold:
+            return 0
+        U = np.asarray(U, dtype=float)
+        x = self.scene.model.X + U[:, :3]
+        count = 0
+        for g in self.groups:
+            xe = x[g.cells]
+            th = g.sign * U[g.cells, 3]
+            n = g.wq.size
+            count += rebase_frames(g.Q.reshape(n, 3, 3), g.F.reshape(n, 4),
+                                   np.einsum("egj,ejk->egk", g.R[:, :, 1], xe).reshape(n, 3),
+                                   np.einsum("egj,ejk->egk", g.R[:, :, 2], xe).reshape(n, 3),
+                                   np.einsum("egj,ej->eg", g.R[:, :, 0], th).ravel(),
+                                   np.einsum("egj,ej->eg", g.R[:, :, 1], th).ravel(), np.inf)
+        self.reset_linearisation()
+        self.timings["rebased"] += count
+        return count
+
     def evaluate(self, U, lam, order=2, mip=False):
         """Energies, residual and (order 2) tangent at state ``U`` and load factor ``lam``.
 
@@ -152,8 +191,7 @@ class Problem:
             sl = slice(lo, hi)
             Ke, Fe, En = buf["Ke"][sl], buf["Fe"][sl], buf["En"][sl]
             t0 = time.perf_counter()
-            element_kernel(X, U, g.cells[sl], g.sign[sl], g.R[sl], g.wq[sl], g.Q[sl], g.nA[sl], g.Mr[sl],
-                           g.coef[sl], self.comps, order, Ke, Fe, En, buf["lin"][sl] if mip else NO_LIN, mip)
+            self._kernel(g, sl, U, order, Ke, Fe, En, lin=buf["lin"][sl] if mip else NO_LIN, mip=mip)
             t_kernel += time.perf_counter() - t0
             np.add.at(energy, g.role[sl], En)
             if order >= 1:
@@ -207,7 +245,6 @@ class Problem:
         (len(ROLES), 3) array.  ``u`` : (n_dofs,) DOF vector.  Overwrites the element buffers (one kernel
         pass per present term), not the assembled tangent.  Returns (f_int, energy).
         """
-        X = self.scene.model.X
         U0 = np.zeros((self.n_nodes, 4))
         f_int = np.zeros(self.n_dofs)
         energy = np.zeros((len(ROLES), 3))
@@ -223,8 +260,7 @@ class Problem:
                 coef[:, cols] = g.coef[sl][:, cols]
                 if not coef.any():
                     continue
-                element_kernel(X, U0, g.cells[sl], g.sign[sl], g.R[sl], g.wq[sl], g.Q[sl], g.nA[sl], g.Mr[sl],
-                               coef, self.comps, 2, Ke, Fe, En, NO_LIN, False)
+                self._kernel(g, sl, U0, 2, Ke, Fe, En, coef=coef)
                 fe = np.einsum("eij,ej->ei", Ke, de)
                 f_int += np.bincount(idx.ravel(), fe.ravel(), self.n_dofs)
                 np.add.at(energy[:, term], g.role[sl], 0.5 * np.einsum("ei,ei->e", de, fe))
@@ -385,24 +421,40 @@ class Problem:
     def element_energies(self, U):
         """Energies of every element at state U: list per group (``self.groups``) of (n_el, 3) arrays
         (membrane, bending, torsion), in the group's element order."""
-        X = self.scene.model.X
         U = np.ascontiguousarray(U, dtype=float)
         out = []
         for g in self.groups:
             En = np.zeros((len(g.cells), 3))
-            element_kernel(X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.coef, self.comps, 0,
-                           np.zeros((1, 1, 1)), np.zeros((1, 1)), En, NO_LIN, False)
+            self._kernel(g, slice(None), U, 0, np.zeros((1, 1, 1)), np.zeros((1, 1)), En)
             out.append(En)
         return out
 
+    def patch_forces(self, U, patches):
+        """Internal forces (n_nodes, 4) of the elements of ``patches`` only at state U, summed over them
+        (zeros on components that are not DOFs)."""
+        patches = np.asarray(sorted(set(int(p) for p in patches)), dtype=np.int64)
+        U = np.ascontiguousarray(U, dtype=float)
+        out = np.zeros((self.n_nodes, self.bs))
+        for g in self.groups:
+            sel = np.flatnonzero(np.isin(g.patch, patches))
+            if len(sel) == 0:
+                continue
+            nen = g.cells.shape[1]
+            Fe = np.zeros((len(sel), self.bs * nen))
+            self._kernel(g, sel, U, 1, np.zeros((1, 1, 1)), Fe, np.zeros((len(sel), 3)))
+            np.add.at(out, g.cells[sel], Fe.reshape(len(sel), nen, self.bs))
+        full = np.zeros((self.n_nodes, 4))
+        full[:, self.comps] = out
+        return full
+
     def tangent_reversal(self, U):
-        """Smallest cosine T·t between the reference and the current tangent over all Gauss points of the
+        """Smallest cosine T·t between the frame's and the current tangent over all Gauss points of the
         beam, fibre and arc patches at state U, and the patch where it occurs: (cos, patch).
 
         The frame of Bauer's beam (formulation §1.2–1.4) is the smallest rotation of the reference frame
         from T to t, which is singular at t = −T.  As the cosine approaches −1 (a fibre folding back on
         itself, e.g. a loop at a gripped end) the twist parametrisation degenerates and Newton stalls or
-        oscillates; values below about −0.9 explain slow or fallback steps.
+        oscillates; :meth:`update_frames` rebases such points (T is then the rebased frame's tangent).
         """
         x = self.scene.model.X + np.asarray(U, dtype=float)[:, :3]
         worst, where = np.inf, -1

@@ -56,6 +56,15 @@ class NewtonOptions:
     stiffness from the stresses linearised at the previous iterate, carried over to the next step's
     predictor; ``Problem.evaluate``), same residual and solutions, far fewer iterations for slender beams.
 
+    ``rebase``: after each converged step (:func:`solve`, :func:`arc_length`), when a tangent has turned past
+    this cosine from its frame's, all frames are rebased onto the current directors
+    (:meth:`Problem.update_frames`).  The default 1 rebases after every step: Bauer's frame is singular
+    at t = −T (a fibre folding back) and objective only to first order (a rigid rotation by φ with the
+    twists relaxed stores spurious energy ∝ φ⁶ in curved junction arcs); rebased every step, the frame
+    follows the deformation and both go (a rotation in n steps stores n² times one step's, ∝ n⁻⁴).  The
+    price: answers depend on the load path at the level of the discretisation error.  ``None`` keeps the
+    reference frames (path independent).
+
     Step control (:func:`solve`): secant predictor (with the exact tangent only if it does not raise the
     total energy: a secant of rotating parts stretches them), halving cut-back on failure (at most
     ``max_cuts`` in a row), growth by ``growth`` after success up to the nominal increment; the run stops
@@ -79,6 +88,7 @@ class NewtonOptions:
     line_search: bool = False
     damping: bool = False
     tangent: str = "exact"
+    rebase: float = 1.0
 
     def __post_init__(self):
         if self.criterion not in ("tight", "paper", "energy"):
@@ -95,6 +105,8 @@ class NewtonOptions:
             raise ValueError(f"growth must be >= 1, got {self.growth}")
         if self.tangent not in ("exact", "mip"):
             raise ValueError(f"unknown tangent {self.tangent!r}; use 'exact' or 'mip'")
+        if self.rebase is not None and not (-1 < self.rebase <= 1):
+            raise ValueError(f"rebase must be None or a cosine in (-1, 1], got {self.rebase}")
         if self.fallback is not None and not (0 < self.fallback < 1):
             raise ValueError(f"fallback must be None or lie in (0, 1), got {self.fallback}")
 
@@ -110,7 +122,9 @@ class NewtonOptions:
 class StepResult:
     """One converged step: load factor, nodal state (n_nodes, 4), iterations, residual history, energies
     (by role and term, see Problem.energy_by_role), external potential, internal force vector, wall time,
-    and ``timings`` (seconds in kernel_assembly, solve, noise; ``criterion``: the test that ended the step)."""
+    and ``timings`` (seconds in kernel_assembly, solve, noise; ``criterion``: the test that ended the step;
+    ``tangent_reversal``: Problem.tangent_reversal before the frames were rebased; ``rebased``: Gauss points
+    rebased after the step)."""
 
     step: int
     lam: float
@@ -303,7 +317,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
     from state ``U0`` (default the reference state).
 
     A failed step (no convergence, NaN, divergence, singular tangent) is retried with half the increment, at
-    most ``options.max_cuts`` times in a row; after a success the increment grows by ``options.growth`` up to
+    most ``options.max_cuts`` times in a row and not below 1e-9 of the nominal increment; after a success the increment grows by ``options.growth`` up to
     the nominal one; the last step lands exactly on ``lam_end``.  ``callback(result)`` is called with each
     converged :class:`StepResult` before the next step starts (write results there).  When a step fails
     for good, :class:`ConvergenceError` reports the last converged step and λ, the residual norms of the
@@ -333,10 +347,13 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
     if history:
         results = list(history)
         lam0, prev = results[0].lam, (results[-2] if len(results) > 1 else None)
+        for r in results:  # the frames the run had rebased, in its order
+            problem.update_frames(r.U, opt.rebase)
     else:
         U = problem.impose(np.zeros((problem.n_nodes, 4)) if U0 is None else np.array(U0, dtype=float), lam0)
         out = problem.evaluate(U, lam0, order=1)
         results = [StepResult(0, lam0, U, 0, [], out["energy"], out["external"], out["f_int"], 0.0)]
+        problem.update_frames(U, opt.rebase)
         if callback:
             callback(results[0])
     exact = replace(opt, tangent="exact")
@@ -368,7 +385,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
             problem.reset_linearisation()
             cuts += 1
             attempts.append(dict(attempted_lambda=lam + step, error=str(err), residuals=attempt))
-            if cuts > opt.max_cuts:
+            if cuts > opt.max_cuts or abs(step) / 2 <= 1e-9 * abs(dl_max):  # (a step that no longer moves λ)
                 report = dict(last_converged_lambda=lam, last_converged_step=results[-1].step,
                               attempted_lambda=lam + step, error=str(err), cut_backs=cuts - 1,
                               residuals=attempt, attempts=attempts,
@@ -382,6 +399,8 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
         cuts, attempts = 0, []
         crawling = crawling + 1 if abs(step) < 1e-2 * abs(dl_max) else 0
         prev = results[-1]
+        tim["tangent_reversal"] = problem.tangent_reversal(Un)
+        tim["rebased"] = problem.update_frames(Un, opt.rebase)
         res = StepResult(len(results), lam, Un, its, hist, out["energy"], out["external"], out["f_int"],
                          time.perf_counter() - t0, tim)
         results.append(res)
@@ -473,6 +492,7 @@ def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf
         cuts = 0
         dir_prev = du
         lam = lam_k
+        problem.update_frames(Uk, opt.rebase)
         res = StepResult(len(results), lam, Uk, it, hist, out["energy"], out["external"], out["f_int"],
                          time.perf_counter() - t0)
         results.append(res)

@@ -53,9 +53,12 @@ def network_case(name, out_dir):
 def fixed_data_xdmf(problem, path):
     """The model's sampled polyline with the fields of a fixed smooth state U(t) = t·U1 at t = 0.5, 1 (U1 =
     0.01·(sin 3X, cos 2Y, Z², sin(X+Y+Z))): the same data on every rank count, so the files must agree to
-    round-off."""
+    round-off.  A fresh Problem: the run's has its frames rebased on its own converged states."""
     from isofin_fx.boxload import Sampler
     from isofin_fx.io import XDMFSeries
+    from isofin_fx.problem import Problem
+
+    problem = Problem(problem.scene, comm=problem.comm)
 
     sampler = Sampler(problem.scene.model)
     X = problem.scene.model.X

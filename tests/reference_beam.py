@@ -47,15 +47,26 @@ def patch_triad(T0):
 
 def energy_density(A1, A11, a1, a11, psi, psi1, T0, EA, EI3, EI2, GIp):
     """W per unit ξ (no quadrature weight) of formulation §3.2 with Ψ ≡ 0; returns (membrane, bending, torsion)."""
+    return energy_density_rebased(A1, A11, [], a1, a11, psi, psi1, T0, EA, EI3, EI2, GIp)
+
+
+def energy_density_rebased(A1, A11, stages, a1, a11, psi, psi1, T0, EA, EI3, EI2, GIp):
+    """As :func:`energy_density`, with the frame rebased at each state of ``stages`` in turn (a list of
+    (b1, b11, φ, φ') tuples): from each stage s on, the directors are R(t, ψ − φ_s) Λ(t_s, t) M_s D with
+    M_s the full operator (and its ξ-derivative, by the product rule) of that stage's state, so the
+    reference frame of Λ is the last stage's director triad.  Literal operators, no simplification."""
     _, D2, D3 = patch_triad(T0)
     T, T1 = unit_d1(A1, A11)
-    t, t1 = unit_d1(a1, a11)
     Mref = lam(T0, T)
     Mref1 = lam_d1(T0, T, np.zeros(3), T1)
-    L, L1 = lam(T, t), lam_d1(T, t, T1, t1)
-    R, R1 = rot(t, psi), rot_d1(t, psi, t1, psi1)
-    M = R @ L @ Mref
-    M1 = R1 @ L @ Mref + R @ L1 @ Mref + R @ L @ Mref1
+    Ms, Ms1, ts, ts1, ph, ph1 = Mref, Mref1, T, T1, 0.0, 0.0
+    for b1, b11, phi, phi1 in list(stages) + [(a1, a11, psi, psi1)]:
+        t, t1 = unit_d1(b1, b11)
+        L, L1 = lam(ts, t), lam_d1(ts, t, ts1, t1)
+        R, R1 = rot(t, phi - ph), rot_d1(t, phi - ph, t1, phi1 - ph1)
+        Ms, Ms1 = R @ L @ Ms, R1 @ L @ Ms + R @ L1 @ Ms + R @ L @ Ms1
+        ts, ts1, ph, ph1 = t, t1, phi, phi1
+    M, M1 = Ms, Ms1
     nA = np.linalg.norm(A1)
     eps = 0.5 * (a1 @ a1 - A1 @ A1)
     k2 = a1 @ (M1 @ D2) - A1 @ (Mref1 @ D2)

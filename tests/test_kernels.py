@@ -35,8 +35,8 @@ def test_point_energy_matches_literal_formulation(trial):
     nA = np.linalg.norm(A1)
     M = Q @ A11
     J, g, H = np.empty((12, 13)), np.zeros(8), np.zeros((8, 8))
-    mine = point_energy(Q @ a1, Q @ a11, psi, psi1, nA, M[1], M[2], k[0] / nA**3, k[1] / nA**3, k[2] / nA**3,
-                        k[3] / nA, 0, J, g, H, np.zeros(LIN), False)
+    mine = point_energy(Q @ a1, Q @ a11, psi, psi1, nA, M[1], M[2], M[1] / nA, M[2] / nA, k[0] / nA**3,
+                        k[1] / nA**3, k[2] / nA**3, k[3] / nA, 0, J, g, H, np.zeros(LIN), False)
     ref = energy_density(A1, A11, a1, a11, psi, psi1, T0, *k)
     np.testing.assert_allclose(mine, ref, rtol=1e-12, atol=1e-14 * max(ref))
 
@@ -50,7 +50,7 @@ def test_point_gradient_hessian_central_differences(antipodal):
     z = np.r_[Q @ A1 + 0.4 * rng.normal(size=3), Q @ A11 + rng.normal(size=3), rng.normal(size=2)]
     if antipodal:
         z[:3] = [-1.2, 0.05, -0.03]
-    p = (nA, M[1], M[2], 2.0, 1.3, 0.7, 0.9)
+    p = (nA, M[1], M[2], 0.4, -0.7, 2.0, 1.3, 0.7, 0.9)  # a rebased frame's T'·A2, T'·A3 need not be M/nA
     J, g, H = np.empty((12, 13)), np.zeros(8), np.zeros((8, 8))
 
     def W(v, order=0):

@@ -12,7 +12,8 @@ from isofin_fx.scene import Scene
 from isofin_fx.solvers import NewtonOptions, solve
 
 rng = np.random.default_rng(7)
-P = (1.3, 0.2, -0.1, 2.0, 1.3, 0.7, 0.9)  # |A1|, A2·A11, A3·A11, EA, EI3, EI2, GIp (already scaled)
+P = (1.3, 0.2, -0.1, 0.2 / 1.3, -0.1 / 1.3, 2.0, 1.3, 0.7, 0.9)  # |A1|, A2·A11, A3·A11, T'·A2, T'·A3, EA, EI3, EI2,
+# GIp (already scaled)
 
 
 def _eval(q, lin, mip):

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -102,16 +104,19 @@ def test_modes_on_bars(mode, face, comp):
 def test_reaction_is_the_energy_derivative(small):
     """Work conjugacy at a converged state of a 30-seed network (BIAX, 2 %): the total energy's
     derivative with respect to the strain equals Σ_faces F·dU/dε = F_x(x1) L_x + F_y(y1) L_y, by central
-    differences of two re-solved neighbouring states (h = 1e-4 in λ; 1e-5 relative)."""
+    differences of two re-solved neighbouring states (h = 1e-4 in λ; 1e-5 relative).  One energy functional
+    throughout: frames are not rebased (with rebasing after every step the reaction differs by 1.8e-5, the
+    path dependence of NewtonOptions.rebase)."""
     net, nm = small
     bl = box_scene(nm, "BIAX", 0.02)
     pb = Problem(bl.scene)
-    res = solve(pb, 4, options=TIGHT)
+    fixed_frames = replace(TIGHT, rebase=None)
+    res = solve(pb, 4, options=fixed_frames)
     U, lam = res[-1].U, res[-1].lam
     h = 1e-4
     E = []
     for l2 in (lam - h, lam + h):
-        r = solve(pb, 1, options=TIGHT, U0=U, lam0=lam, lam_end=l2)[-1]
+        r = solve(pb, 1, options=fixed_frames, U0=U, lam0=lam, lam_end=l2)[-1]
         E.append(r.energy.sum())
     dE = (E[1] - E[0]) / (2 * h)
     F = face_forces(bl, pb, res[-1].f_int)
@@ -158,14 +163,14 @@ def test_case2_biaxial_runs(case2_runs):
 
 
 def test_case2_outputs(case2_runs):
-    """The CSV has one row per converged step (5, strain 0 … 2 %) equal to the run's rows (1e-15), the
+    """The CSV has one row per converged step (strain 0 … 2 %) equal to the run's rows (1e-15), the
     XDMF/HDF5 series exist, the summary names the 6 unsupported fibres dropped (a part hanging from one
     x = 1 node) and the bridging paths (Case2: no direct bridge; two-fibre paths x0–y1 through junction
     185 carry > 90 % of the y reaction)."""
     runs, out = case2_runs
     run = runs["straight"]
     csv = read_csv(out / "straight.csv")
-    assert len(csv["step"]) == 5
+    assert len(csv["step"]) == len(run.rows) >= 5 and csv["strain"][-1] == pytest.approx(0.02, rel=1e-14)
     assert np.allclose(csv["sigma_y1_y_over_E"], run.column("sigma_y1_y_over_E"), rtol=1e-15, atol=0)
     assert (out / "straight.xdmf").is_file() and (out / "straight.h5").is_file()
     s = run.summary

@@ -167,3 +167,17 @@ def test_killed_demo_keeps_every_finished_step(tmp_path):
         tip = model.X[end] + c["U"][end, :3]
         assert abs(tip[0] - rows["tip_x"][k]) <= 1e-12 and abs(tip[1] - rows["tip_y"][k]) <= 1e-12
         assert np.abs(_sorted_rows(fields[k]) - _sorted_rows(smp.displacement(c["U"]))).max() <= 1e-12
+
+
+def test_cut_backs_stop_where_the_increment_no_longer_moves_lambda():
+    """A step that cannot converge at any size (one Newton iteration allowed, tight criterion) with an
+    unlimited cut-back budget: the run stops once the halved increment would fall below 1e-9 of the nominal
+    one, i.e. after k = ⌈log2(1e9)⌉ − 1 = 29 cut-backs (the attempted increment 2^-29 of the nominal),
+    instead of creeping on with increments that leave λ unchanged."""
+    s, _ = B.cantilever_scene(force=(0.0, 1.0, 0.0), n_elements=4)
+    pb = Problem(s)
+    with pytest.raises(ConvergenceError, match="failed after 29 cut-backs") as err:
+        solve(pb, n_steps=10, options=NewtonOptions(max_iter=1, max_cuts=1000))
+    rep = err.value.report
+    assert rep["attempted_lambda"] == pytest.approx(0.1 * 2.0**-29, rel=1e-12)
+    assert len(rep["attempts"]) == 30 and rep["last_converged_step"] == 0

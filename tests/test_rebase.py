@@ -1,0 +1,111 @@
+"""Rebased frames (Problem.update_frames, kernels.rebase_frames): Bauer's frame Λ(T, t) is singular at
+t = −T, so Gauss points whose tangent turns far are moved onto the current director triad."""
+import numpy as np
+import pytest
+
+from scipy.spatial.transform import Rotation
+
+from isofin_fx.junctions import build_model
+from isofin_fx.kernels import LIN, point_energy, rebase_frames
+from isofin_fx.network import voronoi_network
+from isofin_fx.problem import Problem
+from isofin_fx.scene import Scene
+from isofin_fx.solvers import NewtonOptions, solve
+from reference_beam import energy_density, energy_density_rebased
+from test_kernels import _random_point
+
+rng = np.random.default_rng(11)
+K = np.array([2.0, 1.3, 0.7, 0.9])  # EA, EI3, EI2, GIp
+
+
+def _kernel_energy(Q, F, nA, M, a1, a11, psi, psi1):
+    """Kernel energy terms at global a1, a11, ψ, ψ' with frame rows Q and frame data F; reference |A1| = nA
+    and strain-free curvatures M = (A2·A11, A3·A11)."""
+    J, g, H = np.empty((12, 13)), np.zeros(8), np.zeros((8, 8))
+    return np.array(point_energy(Q @ a1, Q @ a11, psi - F[2], psi1 + F[3], nA, M[0], M[1], F[0], F[1],
+                                 K[0] / nA**3, K[1] / nA**3, K[2] / nA**3, K[3] / nA, 0, J, g, H, np.zeros(LIN),
+                                 False))
+
+
+def _state(A1, A11, spread):
+    return A1 + spread * rng.normal(size=3), A11 + rng.normal(size=3), *rng.normal(size=2)
+
+
+@pytest.mark.parametrize("n_rebases", [1, 2])
+@pytest.mark.parametrize("trial", range(4))
+def test_rebased_kernel_matches_literal_composed_operators(trial, n_rebases):
+    """After rebasing at one or two states, the closed-form kernel equals the literal product of the rotation
+    operators of formulation §1.2–1.4 composed stage by stage (1e-11 relative, per energy term)."""
+    T0, A1, A11, Q = _random_point()
+    nA, M = np.linalg.norm(A1), Q[1:] @ A11
+    F = np.array([M[0] / nA, M[1] / nA, 0.0, 0.0])
+    Qw, stages = Q.copy(), []
+    for _ in range(n_rebases):
+        b1, b11, phi, phi1 = _state(A1, A11, 0.8)
+        before = _kernel_energy(Qw, F, nA, M, b1, b11, phi, phi1)
+        n = rebase_frames(Qw[None], F[None], b1[None], b11[None], np.array([phi]), np.array([phi1]), 1.0)
+        assert n == 1
+        after = _kernel_energy(Qw, F, nA, M, b1, b11, phi, phi1)
+        np.testing.assert_allclose(after, before, rtol=1e-12, atol=1e-14 * before.max())  # same state, same energy
+        np.testing.assert_allclose(Qw @ Qw.T, np.eye(3), atol=1e-14)  # still a triad
+        stages.append((b1, b11, phi, phi1))
+    a1, a11, psi, psi1 = _state(A1, A11, 0.8)
+    mine = _kernel_energy(Qw, F, nA, M, a1, a11, psi, psi1)
+    ref = energy_density_rebased(A1, A11, stages, a1, a11, psi, psi1, T0, *K)
+    np.testing.assert_allclose(mine, ref, rtol=1e-11, atol=1e-13 * max(ref))
+    # the composed frame is a different parametrisation: the energies differ away from the stages
+    plain = energy_density(A1, A11, a1, a11, psi, psi1, T0, *K)
+    assert abs(plain[1] - ref[1]) > 1e-6 * abs(ref[1])
+
+
+def test_rebase_selects_by_the_cosine_threshold():
+    """Only points whose tangent turned past the threshold are rebased; the others keep their frame exactly."""
+    Q = np.tile(np.eye(3), (3, 1, 1))
+    F = np.zeros((3, 4))
+    a1 = np.array([[1.0, 0.1, 0.0], [-1.0, 0.2, 0.1], [0.2, 1.0, 0.0]])  # cosines 0.995, −0.976, 0.196
+    n = rebase_frames(Q, F, a1, np.zeros((3, 3)), np.zeros(3), np.zeros(3), 0.0)
+    assert n == 1
+    np.testing.assert_array_equal(Q[[0, 2]], np.tile(np.eye(3), (2, 1, 1)))
+    np.testing.assert_allclose(Q[1, 0], a1[1] / np.linalg.norm(a1[1]), rtol=1e-15)
+    with pytest.raises(FloatingPointError, match="reversed exactly"):
+        rebase_frames(np.eye(3)[None].copy(), np.zeros((1, 4)), np.array([[-2.0, 0.0, 0.0]]), np.zeros((1, 3)),
+                      np.zeros(1), np.zeros(1), 0.0)
+    with pytest.raises(ValueError, match="rebase"):
+        NewtonOptions(rebase=1.5)
+
+
+def _rotation_relaxed(model, angle, axis, frames=None, U0=None):
+    """Translations prescribed to the rigid rotation by ``angle`` about ``axis`` through the box centre,
+    twists relaxed to their energy minimum (Newton, tight), starting from U0 and, if given, from the frames
+    of the problem ``frames``.  Returns (problem, converged StepResult)."""
+    R = Rotation.from_rotvec(angle * axis).as_matrix()
+    c = np.full(3, 0.5)
+    D = (model.X - c) @ R.T + c - model.X
+    sc = Scene(model, effects="spatial")
+    for i in range(model.n_nodes):
+        sc.fix(i, (0, 1, 2), D[i])
+    pb = Problem(sc)
+    if frames is not None:
+        for mine, theirs in zip(pb.groups, frames.groups):
+            mine.Q[:], mine.F[:] = theirs.Q, theirs.F
+    res = solve(pb, n_steps=1, U0=U0, options=NewtonOptions(rtol=1e-12, utol=1e-14, rebase=None, max_iter=60))
+    return pb, res[-1]
+
+
+def test_rebasing_keeps_large_rigid_rotations_nearly_free():
+    """Bauer's frame is objective only to first order: a 15-seed network rotated rigidly by 2.8 rad (twists
+    relaxed) stores spurious energy in its curved junction arcs, whose twist compensation the degree-2 arcs
+    cannot represent.  Rebased after each of n equal stages, the spurious strains of the stages add up:
+    E_n = n² E_1 (measured to 1e-6; asserted to 1e-3; 30-seed network, 8 stages: 0.538 vs 64 × 8.41e-3),
+    with E_1 ∝ (angle/n)⁶, so that four stages store ≥ 1e3 times less than one rotation (measured 3.0e-4)."""
+    nm = build_model(voronoi_network(15, 1), radius=1e-3, degree=3, h=0.05)
+    axis = np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)
+    _, whole = _rotation_relaxed(nm.model, 2.8, axis)
+    pb, U, energies = None, None, []
+    for angle in (0.7, 1.4, 2.1, 2.8):
+        pb, r = _rotation_relaxed(nm.model, angle, axis, frames=pb, U0=U)
+        U = r.U
+        energies.append(r.energy.sum())
+        assert pb.update_frames(U, 1.0) == sum(g.wq.size for g in pb.groups)
+    assert energies[-1] == pytest.approx(16 * energies[0], rel=1e-3)
+    assert energies[-1] <= 1e-3 * whole.energy.sum()
