@@ -51,7 +51,8 @@ class NewtonOptions:
     ``damping``: Levenberg–Marquardt safeguard — an update raising the total energy (beyond 1e-11 of it) is
     recomputed with the tangent's diagonal scaled by (1 + μ), μ = 1e-4, ×10 per rejection, ÷10 per
     accepted update down to 0.  Fixed points are Newton's (R = 0), only the path changes.
-    ``line_search``: backtrack (halving, ≤ 6 times) while the update raises the total energy.
+    ``line_search``: backtrack (halving, ≤ 6 times) while the update raises the total energy; ``"retry"``:
+    only in a second attempt at a step that failed without it (with the exact tangent), before cutting back.
     ``tangent``: ``"exact"`` (the energy's Hessian) or ``"mip"`` (mixed integration point: the geometric
     stiffness from the stresses linearised at the previous iterate, carried over to the next step's
     predictor; ``Problem.evaluate``), same residual and solutions, far fewer iterations for slender beams.
@@ -85,7 +86,7 @@ class NewtonOptions:
     crawl: int = 25
     predictor: bool = True  # secant extrapolation from the last two converged steps
     divergence: float = 1e8  # residual growth over the first iteration's that counts as divergence
-    line_search: bool = False
+    line_search: object = False  # False, True or "retry"
     damping: bool = False
     tangent: str = "exact"
     rebase: float = 1.0
@@ -103,6 +104,8 @@ class NewtonOptions:
                 raise ValueError(f"{name} must be an integer >= {0 if name == 'max_cuts' else 1}, got {v!r}")
         if not self.growth >= 1:
             raise ValueError(f"growth must be >= 1, got {self.growth}")
+        if self.line_search not in (False, True, "retry"):
+            raise ValueError(f"line_search must be False, True or 'retry', got {self.line_search!r}")
         if self.tangent not in ("exact", "mip"):
             raise ValueError(f"unknown tangent {self.tangent!r}; use 'exact' or 'mip'")
         if self.rebase is not None and not (-1 < self.rebase <= 1):
@@ -113,9 +116,10 @@ class NewtonOptions:
     @classmethod
     def for_networks(cls, **kw):
         """Production settings for fibre networks: energy criterion, fallback at the reference code's
-        5e-3 residual ratio, 10 cut-backs, mixed-integration-point tangent.  Verification: ``for_networks(etol=1e-14, noise_hits=2,
+        5e-3 residual ratio, 10 cut-backs, mixed-integration-point tangent, a line-search retry of failed steps.  Verification: ``for_networks(etol=1e-14, noise_hits=2,
         fallback=None)``."""
-        return cls(**{**dict(criterion="energy", fallback=5e-3, max_cuts=10, tangent="mip"), **kw})
+        return cls(**{**dict(criterion="energy", fallback=5e-3, max_cuts=10, tangent="mip", line_search="retry"),
+                      **kw})
 
 
 @dataclass
@@ -264,7 +268,7 @@ def newton(problem, U0, lam, opt, U_prev=None, history=None):
         if it >= 2 and rn > (_MIP_DIVERGENCE if mip else opt.divergence) * max(hist[0], 1e-300):
             raise FloatingPointError(f"residual grew from {hist[0]:.3e} to {rn:.3e}")
         du = _update(problem, U, lam, out, opt, t, state)
-        U = _line_search(problem, U, du, lam, out) if opt.line_search else problem.nodal(problem.dofs(U) + du, U)
+        U = _line_search(problem, U, du, lam, out) if opt.line_search is True else problem.nodal(problem.dofs(U) + du, U)
         if energy:
             e = abs(float(du @ out["residual"]))
             e0 = e if (e0 is None and it >= first_e) else e0
@@ -279,6 +283,29 @@ def newton(problem, U0, lam, opt, U_prev=None, history=None):
     raise FloatingPointError(f"no convergence in {len(hist) - 1} iterations (residuals "
                              f"{['%.2e' % h for h in hist[-3:]]}"
                              + (f", noise {noise:.2e})" if noise is not None else ")"))
+
+
+def _step(problem, guess, lam, opt, U_start, attempt):
+    """Newton at λ from ``guess``, then the retries ``opt`` asks for: the exact tangent after a failure with
+    the mixed-point one (its stresses can overshoot after a large first update), then the exact tangent with
+    a line search (``line_search="retry"``).  ``attempt`` collects the residual norms of the last try.
+    Returns newton's tuple (its criterion labelled with the retry) or raises the last FloatingPointError."""
+    exact = replace(opt, tangent="exact", line_search=opt.line_search is True)
+    tries = [(opt, "")] + ([(exact, " (exact retry)")] if opt.tangent == "mip" else [])
+    if opt.line_search == "retry":
+        tries.append((replace(exact, line_search=True), " (line-search retry)"))
+    for k, (o, label) in enumerate(tries):
+        if k:
+            problem.reset_linearisation()
+            attempt.clear()
+        try:
+            result = newton(problem, guess, lam, o, U_start, history=attempt)
+        except FloatingPointError:
+            if k == len(tries) - 1:
+                raise
+            continue
+        result[4]["criterion"] += label
+        return result
 
 
 def _safeguarded(problem, secant, U_start, lam):
@@ -356,7 +383,6 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
         problem.update_frames(U, opt.rebase)
         if callback:
             callback(results[0])
-    exact = replace(opt, tangent="exact")
     span = lam_end - lam0
     dl_max = span / n_steps
     dl, lam, cuts, crawling, attempts = dl_max, results[-1].lam, 0, 0, []
@@ -371,16 +397,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
                 guess = _safeguarded(problem, guess, U_start, lam + step)
         attempt = []
         try:
-            try:
-                Un, out, its, hist, tim = newton(problem, guess, lam + step, opt, U_start, history=attempt)
-            except FloatingPointError:
-                if opt.tangent != "mip":
-                    raise
-                # the mixed-point stresses can overshoot after a large first update: retry exactly
-                problem.reset_linearisation()
-                attempt.clear()
-                Un, out, its, hist, tim = newton(problem, guess, lam + step, exact, U_start, history=attempt)
-                tim["criterion"] += " (exact retry)"
+            Un, out, its, hist, tim = _step(problem, guess, lam + step, opt, U_start, attempt)
         except FloatingPointError as err:
             problem.reset_linearisation()
             cuts += 1

@@ -181,3 +181,15 @@ def test_cut_backs_stop_where_the_increment_no_longer_moves_lambda():
     rep = err.value.report
     assert rep["attempted_lambda"] == pytest.approx(0.1 * 2.0**-29, rel=1e-12)
     assert len(rep["attempts"]) == 30 and rep["last_converged_step"] == 0
+
+
+def test_restart_of_a_spatial_run_replays_the_rebased_frames():
+    """45° bend (spatial, frames rebased after every step): continuing from the first two results of a 4-step
+    run on a fresh Problem rebases its frames on the history's states in order, so the continued run is the
+    uninterrupted one bit for bit (without the replay, i.e. from the reference frames, the final state differs
+    by 1.3e-4 of the tip displacement: another discretisation of the remaining steps)."""
+    full = solve(Problem(B.bend45_scene(degree=4, n_elements=8)), n_steps=4)
+    pb = Problem(B.bend45_scene(degree=4, n_elements=8))
+    cont = solve(pb, n_steps=4, history=full[:2])
+    assert [r.lam for r in cont] == [r.lam for r in full]
+    assert np.array_equal(cont[-1].U, full[-1].U)
