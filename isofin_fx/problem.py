@@ -130,7 +130,7 @@ class Problem:
                        g.nA[sel], g.Mr[sel], g.F[sel], g.coef[sel] if coef is None else coef, self.comps, order,
                        Ke, Fe, En, lin, mip)
 
-    def update_frames(self, U, threshold=0.0):
+    def update_frames(self, U, threshold=0.0, reversal=None):
         """Rebase the frames of all Gauss points onto the current directors at the converged state U
         (:func:`~isofin_fx.kernels.rebase_frames`) when the tangent anywhere on a beam, fibre or arc has
         turned past ``threshold`` (cosine, :meth:`tangent_reversal`) from its frame's tangent.
@@ -143,9 +143,12 @@ class Problem:
         discrete frame field differs from the unrebased one by a rotation about t (the composition of
         smallest rotations is path dependent), an O(discretisation error) change of the answers.  Spatial
         effect sets only (the planar kernel has no such singularity, other sets no twist); ``threshold=None``
-        does nothing.  Returns the number of rebased Gauss points.
+        does nothing.  ``reversal``: :meth:`tangent_reversal` of U if already known.  Returns the number of
+        rebased Gauss points.
         """
-        if threshold is None or self.dof_set != "spatial" or self.tangent_reversal(U)[0] >= threshold:
+        if threshold is None or self.dof_set != "spatial":
+            return 0
+        if (self.tangent_reversal(U) if reversal is None else reversal)[0] >= threshold:
             return 0
         U = np.asarray(U, dtype=float)
         x = self.scene.model.X + U[:, :3]
@@ -245,6 +248,9 @@ class Problem:
         (len(ROLES), 3) array.  ``u`` : (n_dofs,) DOF vector.  Overwrites the element buffers (one kernel
         pass per present term), not the assembled tangent.  Returns (f_int, energy).
         """
+        if self.timings["rebased"]:
+            raise RuntimeError("linear_forces needs the reference frames, but this problem's frames were rebased "
+                               "by a nonlinear run (NewtonOptions.rebase): use a fresh Problem")
         U0 = np.zeros((self.n_nodes, 4))
         f_int = np.zeros(self.n_dofs)
         energy = np.zeros((len(ROLES), 3))

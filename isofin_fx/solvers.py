@@ -417,7 +417,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
         crawling = crawling + 1 if abs(step) < 1e-2 * abs(dl_max) else 0
         prev = results[-1]
         tim["tangent_reversal"] = problem.tangent_reversal(Un)
-        tim["rebased"] = problem.update_frames(Un, opt.rebase)
+        tim["rebased"] = problem.update_frames(Un, opt.rebase, tim["tangent_reversal"])
         res = StepResult(len(results), lam, Un, its, hist, out["energy"], out["external"], out["f_int"],
                          time.perf_counter() - t0, tim)
         results.append(res)

@@ -109,3 +109,16 @@ def test_rebasing_keeps_large_rigid_rotations_nearly_free():
         assert pb.update_frames(U, 1.0) == sum(g.wq.size for g in pb.groups)
     assert energies[-1] == pytest.approx(16 * energies[0], rel=1e-3)
     assert energies[-1] <= 1e-3 * whole.energy.sum()
+
+
+def test_linear_forces_refuse_rebased_frames():
+    """The linear model is about the reference frames: after a nonlinear run rebased them, Problem.linear_forces
+    refuses (RuntimeError naming the rebasing) instead of returning K₀ of another frame field."""
+    from isofin_fx import benchmarks as B
+
+    scene, _ = B.cantilever_scene(force=(0.0, 0.0, 1.0), torque=0.1, n_elements=2)
+    pb = Problem(scene)
+    solve(pb, n_steps=1)
+    assert pb.timings["rebased"] >= sum(g.wq.size for g in pb.groups)  # every point, at least once
+    with pytest.raises(RuntimeError, match="rebased"):
+        pb.linear_forces(np.zeros(pb.n_dofs))
