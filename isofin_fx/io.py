@@ -80,7 +80,9 @@ class XDMFSeries:
 
     XDMFSeries(path, points (n, 3), segments (m, 2) int, comm): points and segments are given on rank 0 (other
     ranks may pass empty arrays).  Points that no segment uses are not in the mesh.  The HDF5 data go to
-    ``path`` with suffix ``.h5``.
+    ``path`` with suffix ``.h5``.  Each write stages a copy of the ``.xdmf`` and replaces it atomically, but the
+    ``.h5`` is appended in place: a process killed during a write can leave it unreadable (the checkpoints of
+    :class:`Checkpoint` are the crash-safe record; ``report.RunWriter`` rewrites the series from them).
     """
 
     def __init__(self, path, points, segments, comm=MPI.COMM_WORLD):
