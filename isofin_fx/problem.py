@@ -146,6 +146,8 @@ class Problem:
         does nothing.  ``reversal``: :meth:`tangent_reversal` of U if already known.  Returns the number of
         rebased Gauss points.
         """
+        if threshold is not None and not (-1 < threshold <= 1):
+            raise ValueError(f"threshold must be None or a cosine in (-1, 1], got {threshold}")
         if threshold is None or self.dof_set != "spatial":
             return 0
         if (self.tangent_reversal(U) if reversal is None else reversal)[0] >= threshold:

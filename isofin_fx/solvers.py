@@ -116,8 +116,8 @@ class NewtonOptions:
     @classmethod
     def for_networks(cls, **kw):
         """Production settings for fibre networks: energy criterion, fallback at the reference code's
-        5e-3 residual ratio, 10 cut-backs, mixed-integration-point tangent, a line-search retry of failed steps.  Verification: ``for_networks(etol=1e-14, noise_hits=2,
-        fallback=None)``."""
+        5e-3 residual ratio, 10 cut-backs, mixed-integration-point tangent, a line-search retry of failed
+        steps.  Verification: ``for_networks(etol=1e-14, noise_hits=2, fallback=None)``."""
         return cls(**{**dict(criterion="energy", fallback=5e-3, max_cuts=10, tangent="mip", line_search="retry"),
                       **kw})
 
@@ -268,7 +268,10 @@ def newton(problem, U0, lam, opt, U_prev=None, history=None):
         if it >= 2 and rn > (_MIP_DIVERGENCE if mip else opt.divergence) * max(hist[0], 1e-300):
             raise FloatingPointError(f"residual grew from {hist[0]:.3e} to {rn:.3e}")
         du = _update(problem, U, lam, out, opt, t, state)
-        U = _line_search(problem, U, du, lam, out) if opt.line_search is True else problem.nodal(problem.dofs(U) + du, U)
+        if opt.line_search is True:
+            U = _line_search(problem, U, du, lam, out)
+        else:
+            U = problem.nodal(problem.dofs(U) + du, U)
         if energy:
             e = abs(float(du @ out["residual"]))
             e0 = e if (e0 is None and it >= first_e) else e0
@@ -344,8 +347,8 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
     from state ``U0`` (default the reference state).
 
     A failed step (no convergence, NaN, divergence, singular tangent) is retried with half the increment, at
-    most ``options.max_cuts`` times in a row and not below 1e-9 of the nominal increment; after a success the increment grows by ``options.growth`` up to
-    the nominal one; the last step lands exactly on ``lam_end``.  ``callback(result)`` is called with each
+    most ``options.max_cuts`` times in a row and not below 1e-9 of the nominal increment; after a success the
+    increment grows by ``options.growth`` up to the nominal one; the last step lands exactly on ``lam_end``.  ``callback(result)`` is called with each
     converged :class:`StepResult` before the next step starts (write results there).  When a step fails
     for good, :class:`ConvergenceError` reports the last converged step and λ, the residual norms of the
     last attempt (``residuals``) and of every attempt (``attempts``), and a ``suggestion``.

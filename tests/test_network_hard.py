@@ -1,6 +1,6 @@
 """Hard network cases (issue "hard cases stay numerically stable"): several generator seeds, straight and
-undulated, to 50 % biaxial strain with the default settings; a junction of nearly collinear fibres next to a fibre just above the
-generator's short-fibre cut-off.  Each run must reach its final strain without NaN, and the faces must
+undulated, to 50 % biaxial strain with the default settings; a junction of nearly collinear fibres next to a
+fibre just above the generator's short-fibre cut-off.  Each run must reach its final strain without NaN, and the faces must
 balance the global force (the physical check; with verification settings 1e-8 relative)."""
 import numpy as np
 import pytest

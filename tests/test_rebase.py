@@ -122,3 +122,5 @@ def test_linear_forces_refuse_rebased_frames():
     assert pb.timings["rebased"] >= sum(g.wq.size for g in pb.groups)  # every point, at least once
     with pytest.raises(RuntimeError, match="rebased"):
         pb.linear_forces(np.zeros(pb.n_dofs))
+    with pytest.raises(ValueError, match="threshold must be"):
+        pb.update_frames(np.zeros((pb.n_nodes, 4)), threshold=1.5)
