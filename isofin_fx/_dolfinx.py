@@ -13,6 +13,7 @@ import dolfinx.cpp
 import dolfinx.fem
 import dolfinx.io
 import dolfinx.la
+import dolfinx.log
 import dolfinx.mesh
 import ufl
 
@@ -142,5 +143,21 @@ def xdmf_write_mesh(f, msh) -> None:
     f.write_mesh(msh)
 
 
-def xdmf_write_function(f, u, t: float) -> None:
-    f.write_function(u, float(t))
+def xdmf_write_functions(comm, path: str, functions, t: float) -> None:
+    """New XDMF file ``path`` (and its ``.h5`` beside it) holding the Functions at time t, without a mesh;
+    collective, closed on return.
+
+    Each Function gets a temporal-collection Grid whose step Grid takes its Topology and Geometry by
+    ``xi:include`` from the first Uniform Grid of the Domain: valid once merged into a file whose first Grid is
+    the mesh the Functions live on (written by :func:`xdmf_write_mesh`).  dolfinx warns that the file has no
+    mesh ("Write mesh before function!"); that warning is muted for the call.
+    0.9/0.10: the same calls (the warning is logged by spdlog, at the same level).
+    """
+    level = dolfinx.log.get_log_level()
+    dolfinx.log.set_log_level(dolfinx.log.LogLevel.ERROR)
+    try:
+        with dolfinx.io.XDMFFile(comm, path, "w") as f:
+            for u in functions:
+                f.write_function(u, float(t))
+    finally:
+        dolfinx.log.set_log_level(level)

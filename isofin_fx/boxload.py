@@ -527,8 +527,8 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
     written = dict(t=None, n=0, failed=None)
 
     def write_xdmf(res):
-        # XDMF names its datasets by the time value: skip steps that advanced the strain by less than
-        # 1e-7 of max_strain (cut-backs at an instability), whose names could collide
+        # the XDMF time is the strain: skip steps that advanced it by less than 1e-7 of max_strain (cut-backs
+        # at an instability), which a viewer could not tell apart from the step before
         tval = float(bl.strain(res.lam))
         if written["failed"] or (written["t"] is not None and
                                  abs(tval - written["t"]) < 1e-7 * abs(bl.max_strain)):

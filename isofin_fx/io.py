@@ -4,11 +4,11 @@ tables, JSON summaries, checkpoints.
 XDMF layout: one linear interval mesh in 3D (the sampled polyline), then per ``write`` call one time step of
 every field: point fields as P1 functions (scalars, or 3-component vectors), cell fields as DG0 functions.
 dolfinx reorders points and cells; the fields are mapped through the mesh's input indices, so the values
-land on the points/segments the caller gave.  The file is closed after every step (reopened in append mode
-for the next one), so the XDMF and HDF5 files on disk are complete after each finished step.  A step is
-written into a copy of the XDMF file in a staging directory (``.<name>.stage/``, where a link points to the
-HDF5 file) and the copy then renamed onto the file, so a run killed while writing keeps a valid XDMF file
-listing every finished step (the HDF5 file only grows: the datasets of finished steps stay intact).
+land on the points/segments the caller gave.  The mesh goes to ``<name>.h5`` once; every step to a file of
+its own in ``<name>_steps/``, complete before it is renamed there and never modified after; the
+``<name>.xdmf`` file is then replaced (atomically, by a staged copy) by one that lists that step too.  So a
+run killed at any moment keeps a valid XDMF file listing every finished step, and every listed step is
+readable (:class:`XDMFSeries`).
 """
 from __future__ import annotations
 
@@ -17,6 +17,8 @@ import json
 import math
 import os
 import shutil
+import xml.etree.ElementTree as ET
+from xml.sax.saxutils import quoteattr
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +27,10 @@ from mpi4py import MPI
 
 from . import _dolfinx, nurbs
 from .model import ROLES
+
+_XI = "http://www.w3.org/2001/XInclude"
+ET.register_namespace("xi", _XI)  # dolfinx's prefix of the mesh includes
+_XDMF_HEADER = '<?xml version="1.0"?>\n<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>\n'  # as dolfinx writes it
 
 
 def _ensure_parent(path) -> Path:
@@ -75,14 +81,43 @@ def _on_root(comm, check, *args, share=False):
     return result[1] if comm.rank == 0 else None
 
 
+def _fsync(path) -> None:
+    """Flush the file ``path`` to the disk (before renaming it into place: durable even if the machine fails)."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _xml_text(elem, level):
+    """elem as XML text at nesting depth ``level`` (two spaces a level, as dolfinx writes it), ending in a
+    newline; the ``xi`` prefix is left to the declaration on the file's root element."""
+    ET.indent(elem, space="  ", level=level)
+    elem.tail = "\n"
+    return "  " * level + ET.tostring(elem, encoding="unicode").replace(f' xmlns:xi="{_XI}"', "", 1)
+
+
 class XDMFSeries:
-    """XDMF time series on a polyline.
+    """XDMF time series on a polyline; a killed process leaves every finished step readable.
 
     XDMFSeries(path, points (n, 3), segments (m, 2) int, comm): points and segments are given on rank 0 (other
-    ranks may pass empty arrays).  Points that no segment uses are not in the mesh.  The HDF5 data go to
-    ``path`` with suffix ``.h5``.  Each write stages a copy of the ``.xdmf`` and replaces it atomically, but the
-    ``.h5`` is appended in place: a process killed during a write can leave it unreadable (the checkpoints of
-    :class:`Checkpoint` are the crash-safe record; ``report.RunWriter`` rewrites the series from them).
+    ranks may pass empty arrays).  Points that no segment uses are not in the mesh.  With ``<name>`` the path
+    without its ``.xdmf`` suffix, the series is
+
+    * ``<name>.xdmf``, the file to open (ParaView): the mesh Grid, then per field a temporal collection with
+      one Grid per step (its Time, the mesh's Topology and Geometry by ``xi:include``, and an Attribute whose
+      HDF DataItem names its step's file by a path relative to the ``.xdmf``);
+    * ``<name>.h5``: the mesh (points, segments), written once, at construction;
+    * ``<name>_steps/<name>_KKKKKK.h5``: the fields of the k-th write (k = 0, 1, …), one file per step, not
+      modified once renamed there.
+
+    Each write goes (collectively, dolfinx) to a new XDMF/HDF5 pair in the staging directory
+    ``.<name>.stage/``; rank 0 then flushes the step's ``.h5`` to the disk and renames it into
+    ``<name>_steps/``, and replaces ``<name>.xdmf`` by a flushed staged copy that lists the new step too (both
+    ``os.replace``, atomic).  So a process killed at any moment leaves a ``.xdmf`` listing exactly the
+    finished steps, each with its complete file.  Creating a series deletes the step files of an earlier
+    series at the same path.
     """
 
     def __init__(self, path, points, segments, comm=MPI.COMM_WORLD):
@@ -97,15 +132,24 @@ class XDMFSeries:
         self._spaces = {}      # "scalar" | "vector" | "cell" -> (space, input index of each local dof)
         self._functions = {}   # field name -> (kind, Function)
         self._closed = False
+        self._n_steps = 0
         f = _dolfinx.xdmf_open(comm, str(self.path), "w")
         _dolfinx.xdmf_write_mesh(f, self._mesh)
         f.close()
         self._stage = self.path.parent / f".{self.path.stem}.stage"
+        self._steps = self.path.parent / f"{self.path.stem}_steps"
         if comm.rank == 0:
-            self._stage.mkdir(exist_ok=True)
-            link = self._stage / self.path.with_suffix(".h5").name
-            if not link.is_symlink():
-                link.symlink_to(Path("..") / link.name)
+            shutil.rmtree(self._stage, ignore_errors=True)
+            self._stage.mkdir()
+            self._steps.mkdir(exist_ok=True)
+            for old in self._steps.glob(f"{self.path.stem}_*.h5"):
+                old.unlink()
+            root = ET.parse(self.path).getroot()
+            # the .xdmf text up to the end of the mesh Grid, and per field the text of its step Grids
+            # (kept as text: serializing only the new Grids keeps a write's cost independent of the step count)
+            self._xml_head = (f'{_XDMF_HEADER}<Xdmf Version="{root.get("Version")}" xmlns:xi="{_XI}">\n'
+                              f'  <Domain>\n' + "".join(_xml_text(g, 2) for g in root.find("Domain")))
+            self._xml_steps = {}
         comm.barrier()
 
     def _space(self, kind):
@@ -136,6 +180,8 @@ class XDMFSeries:
             if value.shape != (self.n_cells,):
                 raise ValueError(f"cell field {name!r}: expected shape ({self.n_cells},), got {value.shape}")
             fields[name] = ("cell", value)
+        if not fields:
+            raise ValueError("XDMFSeries.write: no point or cell fields given")
         for name, (kind, _) in fields.items():
             if not isinstance(name, str) or not name or "/" in name:
                 raise ValueError(f"field name {name!r}: expected a non-empty string without '/'")
@@ -145,28 +191,47 @@ class XDMFSeries:
         return fields
 
     def write(self, t: float, point_fields=None, cell_fields=None) -> None:
-        """Write one time step: point_fields {name: (n,) or (n, 3)}, cell_fields {name: (m,)} (rank 0's data)."""
+        """Write one time step: point_fields {name: (n,) or (n, 3)}, cell_fields {name: (m,)} (rank 0's data).
+        On return the step is listed in the ``.xdmf`` file."""
         if self._closed:
             raise ValueError(f"XDMFSeries {str(self.path)!r} is closed")
         fields = _on_root(self.comm, self._check_fields, point_fields or {}, cell_fields or {}, share=True)
-        staged = self._stage / self.path.name
-        if self.comm.rank == 0:
-            shutil.copyfile(self.path, staged)
+        functions = []
+        for name, (kind, value) in fields.items():
+            V, inputs = self._space(kind)
+            if name not in self._functions:
+                self._functions[name] = (kind, _dolfinx.function(V, name))
+            u = self._functions[name][1]
+            _dolfinx.function_values(u)[:] = value[inputs].ravel()
+            functions.append(u)
+        staged = self._stage / f"{self.path.stem}_{self._n_steps:06d}.xdmf"
+        _dolfinx.xdmf_write_functions(self.comm, str(staged), functions, t)
         self.comm.barrier()
-        f = _dolfinx.xdmf_open(self.comm, str(staged), "a")
-        try:
-            for name, (kind, value) in fields.items():
-                V, inputs = self._space(kind)
-                if name not in self._functions:
-                    self._functions[name] = (kind, _dolfinx.function(V, name))
-                u = self._functions[name][1]
-                _dolfinx.function_values(u)[:] = value[inputs].ravel()
-                _dolfinx.xdmf_write_function(f, u, t)
-        finally:
-            f.close()
         if self.comm.rank == 0:
-            os.replace(staged, self.path)
+            self._publish(staged)
         self.comm.barrier()
+        self._n_steps += 1
+
+    def _publish(self, staged):
+        """Rank 0: move the staged step's .h5 into the step directory, then list its Grids in the .xdmf."""
+        h5 = staged.with_suffix(".h5")
+        final = self._steps / h5.name
+        _fsync(h5)
+        os.replace(h5, final)
+        ref = final.relative_to(self.path.parent).as_posix()
+        for collection in ET.parse(staged).getroot().find("Domain").findall("Grid"):
+            grids = self._xml_steps.setdefault(collection.get("Name"), [])
+            for grid in collection.findall("Grid"):
+                for item in grid.iter("DataItem"):   # "<step>.h5:/Function/<name>/<t>"
+                    item.text = ref + item.text.strip()[len(h5.name):]
+                grids.append(_xml_text(grid, 3))
+        copy = self._stage / self.path.name
+        copy.write_text(self._xml_head + "".join(
+            f'    <Grid Name={quoteattr(name)} GridType="Collection" CollectionType="Temporal">\n'
+            f'{"".join(grids)}    </Grid>\n' for name, grids in self._xml_steps.items()) + "  </Domain>\n</Xdmf>\n")
+        _fsync(copy)
+        os.replace(copy, self.path)
+        staged.unlink()
 
     def close(self) -> None:
         """Mark the series finished (every step is already on disk)."""

@@ -24,8 +24,9 @@ class RunWriter:
     RunWriter(directory, name, row=None, restart=False); call :meth:`start` with the problem before the
     run.  Each converged step is on disk before the solver goes on, in
 
-    * ``<name>.xdmf`` (+ ``.h5``): the deformed centreline, one time step per step (t = load factor λ) with
-      the point fields ``displacement`` (n, 3) and ``twist`` (n,) and the cell field ``patch``;
+    * ``<name>.xdmf`` (+ ``<name>.h5``, the mesh, and ``<name>_steps/``, one HDF5 file per step:
+      :class:`~isofin_fx.io.XDMFSeries`): the deformed centreline, one time step per step (t = load factor λ)
+      with the point fields ``displacement`` (n, 3) and ``twist`` (n,) and the cell field ``patch``;
     * ``<name>.csv``: step, lam, iterations, residual (last residual norm), energy (internal), external
       (potential of the loads), and the columns of ``row(problem, result)`` (a dict), if given;
     * ``<name>.checkpoint/``: the full state (:class:`~isofin_fx.io.Checkpoint`): U (n_nodes, 4), λ and

@@ -1,4 +1,5 @@
 """XDMF series read back from HDF5 and mapped to the input order; CSV/JSON round trips; bad paths."""
+import hashlib
 import importlib.util
 import json
 import subprocess
@@ -12,35 +13,55 @@ from mpi4py import MPI
 from isofin_fx import io
 
 # h5py's wheel bundles its own HDF5; in a process that has loaded dolfinx (which loads the system HDF5 with
-# RTLD_GLOBAL) h5py fails ("Not a datatype").  So the HDF5 file is read in a fresh interpreter.
+# RTLD_GLOBAL) h5py fails ("Not a datatype").  So the HDF5 files are read in a fresh interpreter.
 READER = """
-import sys, numpy as np, h5py
-src, dst, names = sys.argv[1], sys.argv[2], sys.argv[3:]
-with h5py.File(src, "r") as f:
-    np.savez(dst, **{str(k): f[name][()] for k, name in enumerate(names)})
+import json, sys, numpy as np, h5py
+with open(sys.argv[1]) as f:
+    items = json.load(f)
+dst = sys.argv[2]
+data = {}
+for k, (file, name) in enumerate(items):
+    with h5py.File(file, "r") as f:
+        data[str(k)] = f[name][()]
+np.savez(dst, **data)
 """
 
 
-def read_h5(tmp_path, h5, names):
+def read_h5(tmp_path, items):
+    """The arrays of the HDF5 datasets items [(file, dataset path), ...], each read from its own file."""
     if importlib.util.find_spec("h5py") is None:   # not importorskip: importing it here is what fails
         pytest.skip("h5py is not installed (pip install h5py, part of the test extras)")
-    dst = tmp_path / "read.npz"
-    proc = subprocess.run([sys.executable, "-c", READER, str(h5), str(dst), *names], capture_output=True,
-                          text=True, timeout=60)
+    src, dst = tmp_path / "read.json", tmp_path / "read.npz"
+    items = [(str(file), name) for file, name in items]
+    src.write_text(json.dumps(items))   # a file, not argv: a series may list thousands of datasets
+    proc = subprocess.run([sys.executable, "-c", READER, str(src), str(dst)], capture_output=True, text=True,
+                          timeout=120)
     assert proc.returncode == 0, proc.stderr
     data = np.load(dst)
-    return [data[str(k)] for k in range(len(names))]
+    return [data[str(k)] for k in range(len(items))]
+
+
+def _data_item(path, item):
+    """(file, dataset path) of an HDF DataItem "file.h5:/path", the file relative to the XDMF file's directory."""
+    file, name = item.text.strip().split(":", 1)
+    return path.parent / file, name
 
 
 def xdmf_datasets(path):
-    """{field name: [(time, hdf5 dataset path), ...]} from the XDMF file."""
+    """{field name: [(time, hdf5 file, dataset path), ...]} from the XDMF file."""
     out = {}
     for grid in ET.parse(path).getroot().iter("Grid"):
         time, attr = grid.find("Time"), grid.find("Attribute")
         if time is not None and attr is not None:
-            item = attr.find("DataItem").text.strip().split(":", 1)[1]
-            out.setdefault(attr.get("Name"), []).append((float(time.get("Value")), item))
+            out.setdefault(attr.get("Name"), []).append((float(time.get("Value")),
+                                                         *_data_item(path, attr.find("DataItem"))))
     return out
+
+
+def xdmf_mesh(path):
+    """[(file, dataset) of the geometry, (file, dataset) of the topology] of the XDMF file's mesh Grid."""
+    grid = next(g for g in ET.parse(path).getroot().iter("Grid") if g.find("Geometry") is not None)
+    return [_data_item(path, grid.find(f"{part}/DataItem")) for part in ("Geometry", "Topology")]
 
 
 @pytest.fixture
@@ -66,13 +87,19 @@ def test_xdmf_series_round_trip(tmp_path, polylines):
     with io.XDMFSeries(path, points, segments, comm=MPI.COMM_SELF) as series:
         for t, pf, cf in steps:
             series.write(t, pf, cf)
-    assert path.exists() and path.with_suffix(".h5").exists()
+    step_dir = path.parent / "series_steps"
+    assert sorted(p.name for p in step_dir.iterdir()) == ["series_000000.h5", "series_000001.h5"]
+    assert list((path.parent / ".series.stage").iterdir()) == []     # nothing left in the staging directory
 
     sets = xdmf_datasets(path)
     assert set(sets) == {"u", "twist", "energy", "fibre_id"}
-    assert all([t for t, _ in sets[name]] == [0.0, 0.5] for name in sets)
-    names = ["/Mesh/mesh/geometry", "/Mesh/mesh/topology"] + [d for name in sorted(sets) for _, d in sets[name]]
-    geometry, topology, *values = read_h5(tmp_path, path.with_suffix(".h5"), names)
+    assert all([t for t, _, _ in sets[name]] == [0.0, 0.5] for name in sets)
+    assert xdmf_mesh(path) == [(path.with_suffix(".h5"), "/Mesh/mesh/geometry"),
+                               (path.with_suffix(".h5"), "/Mesh/mesh/topology")]
+    assert all([f for _, f, _ in sets[name]] == [step_dir / "series_000000.h5", step_dir / "series_000001.h5"]
+               for name in sets)
+    items = xdmf_mesh(path) + [(f, d) for name in sorted(sets) for _, f, d in sets[name]]
+    geometry, topology, *values = read_h5(tmp_path, items)
 
     # map the file's order to the input order through the (exactly stored) coordinates
     where = {tuple(p): k for k, p in enumerate(points)}
@@ -82,7 +109,7 @@ def test_xdmf_series_round_trip(tmp_path, polylines):
     cell_of_row = np.array([seg_index[tuple(sorted(point_of_row[c]))] for c in topology])
     assert sorted(cell_of_row) == list(range(m))
 
-    got = dict(zip([(name, t) for name in sorted(sets) for t, _ in sets[name]], values))
+    got = dict(zip([(name, t) for name in sorted(sets) for t, _, _ in sets[name]], values))
     for t, pf, cf in steps:
         for name, ref in pf.items():
             v = got[name, t].reshape(len(geometry), -1)
@@ -101,11 +128,97 @@ def test_xdmf_step_on_disk_before_close(tmp_path, polylines):
     path = tmp_path / "s.xdmf"
     series = io.XDMFSeries(path, points, segments, comm=MPI.COMM_SELF)
     series.write(1.0, {"twist": np.arange(len(points), dtype=float)})
-    (data,) = read_h5(tmp_path, path.with_suffix(".h5"), [xdmf_datasets(path)["twist"][0][1]])
+    (data,) = read_h5(tmp_path, [xdmf_datasets(path)["twist"][0][1:]])
     assert np.allclose(np.sort(data.ravel()), np.arange(len(points)), rtol=0, atol=1e-14)
     series.close()
     with pytest.raises(ValueError, match="closed"):
         series.write(2.0, {"twist": np.zeros(len(points))})
+
+
+def test_listed_files_are_never_modified(tmp_path, polylines):
+    """What makes a kill harmless: once the .xdmf lists a file (the mesh's, a step's), later writes leave its
+    bytes unchanged (compared by SHA-256 after 4 more writes); the .xdmf lists no file outside the series."""
+    points, segments = polylines
+    path = tmp_path / "s.xdmf"
+    listed = {}
+    with io.XDMFSeries(path, points, segments, comm=MPI.COMM_SELF) as series:
+        for k in range(5):
+            series.write(float(k), {"u": points * k}, {"e": np.full(len(segments), float(k))})
+            sets = xdmf_datasets(path)
+            for file, _ in xdmf_mesh(path) + [(f, d) for name in sets for _, f, d in sets[name]]:
+                listed.setdefault(file, hashlib.sha256(file.read_bytes()).hexdigest())
+    assert sorted(listed) == [path.with_suffix(".h5")] + sorted((tmp_path / "s_steps").iterdir())
+    assert len(listed) == 6
+    assert all(hashlib.sha256(file.read_bytes()).hexdigest() == digest for file, digest in listed.items())
+
+
+def test_new_series_drops_the_steps_of_an_earlier_one(tmp_path, polylines):
+    """A series created where an earlier one (3 steps) was: its step files are deleted, the new .xdmf lists
+    only the new step, which holds the new values."""
+    points, segments = polylines
+    path = tmp_path / "s.xdmf"
+    with io.XDMFSeries(path, points, segments, comm=MPI.COMM_SELF) as series:
+        for k in range(3):
+            series.write(float(k), {"twist": np.full(len(points), float(k))})
+    with io.XDMFSeries(path, points, segments, comm=MPI.COMM_SELF) as series:
+        series.write(7.0, {"twist": np.full(len(points), 7.0)})
+    assert [p.name for p in (tmp_path / "s_steps").iterdir()] == ["s_000000.h5"]
+    sets = xdmf_datasets(path)
+    assert [t for t, _, _ in sets["twist"]] == [7.0]
+    (data,) = read_h5(tmp_path, [sets["twist"][0][1:]])
+    assert np.abs(data.ravel() - 7.0).max() <= 1e-14   # dolfinx maps P1 values to the nodes: round-off
+
+
+# VTK's XDMF reader (ParaView's "XDMF Reader"), in a fresh interpreter (VTK next to dolfinx aborts): per time
+# step the arrays of every block, with the points of the block of each point array
+VTK_READER = """
+import sys, numpy as np
+try:
+    from vtkmodules.vtkIOXdmf2 import vtkXdmfReader
+except ImportError:
+    sys.exit(0)
+from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline
+from vtkmodules.util.numpy_support import vtk_to_numpy
+reader = vtkXdmfReader()
+reader.SetFileName(sys.argv[1])
+reader.UpdateInformation()
+times = reader.GetOutputInformation(0).Get(vtkStreamingDemandDrivenPipeline.TIME_STEPS())
+data = {"times": np.array(times)}
+for k, t in enumerate(times):
+    reader.UpdateTimeStep(t)
+    blocks = reader.GetOutputDataObject(0)
+    for b in range(blocks.GetNumberOfBlocks()):
+        grid = blocks.GetBlock(b)
+        for arrays in (grid.GetPointData(), grid.GetCellData()):
+            for i in range(arrays.GetNumberOfArrays()):
+                data[f"{k}/{arrays.GetArrayName(i)}"] = vtk_to_numpy(arrays.GetArray(i))
+        data[f"{k}/points/{b}"] = vtk_to_numpy(grid.GetPoints().GetData())
+np.savez(sys.argv[2], **data)
+"""
+
+
+def test_xdmf_series_in_vtk_reader(tmp_path, polylines):
+    """VTK's XDMF reader (what ParaView uses) follows the step files' relative paths and the mesh includes:
+    the three times, and per time the point field u = x + k and the cell field e = segment + k, to float32
+    round-off (1e-6: DataItems without Precision are read as 4-byte floats; the values are ≤ 13)."""
+    points, segments = polylines
+    path = tmp_path / "v.xdmf"
+    with io.XDMFSeries(path, points, segments, comm=MPI.COMM_SELF) as series:
+        for k in range(3):
+            series.write(0.5 * k, {"u": points + k}, {"e": np.arange(len(segments)) + float(k)})
+    dst = tmp_path / "vtk.npz"
+    proc = subprocess.run([sys.executable, "-c", VTK_READER, str(path), str(dst)], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    if not dst.exists():
+        pytest.skip("VTK's XDMF reader (vtkmodules.vtkIOXdmf2) is not installed")
+    data = np.load(dst)
+    assert data["times"].tolist() == [0.0, 0.5, 1.0]
+    for k in range(3):
+        xyz = next(data[key] for key in data.files if key.startswith(f"{k}/points/"))
+        assert np.abs(data[f"{k}/u"] - (xyz + k)).max() <= 1e-6
+        assert np.abs(np.sort(data[f"{k}/e"].ravel()) - (np.arange(len(segments)) + k)).max() <= 1e-6
+        assert np.abs(np.sort(xyz, axis=0) - np.sort(points, axis=0)).max() <= 1e-6
 
 
 def test_xdmf_bad_input(tmp_path, polylines):
@@ -117,6 +230,8 @@ def test_xdmf_bad_input(tmp_path, polylines):
     with pytest.raises(ValueError, match=".xdmf"):
         io.XDMFSeries(tmp_path / "a.h5", points, segments, comm=MPI.COMM_SELF)
     series = io.XDMFSeries(tmp_path / "a.xdmf", points, segments, comm=MPI.COMM_SELF)
+    with pytest.raises(ValueError, match="no point or cell fields"):
+        series.write(0.0)
     with pytest.raises(ValueError, match="field name 'a/b'"):
         series.write(0.0, {"a/b": np.zeros(len(points))})
     with pytest.raises(ValueError, match="point field 'u'"):

@@ -21,7 +21,7 @@ import pytest
 from isofin_fx.io import read_csv
 from mpi_launch import run_mpi
 from reference_data import reference_network
-from test_io import read_h5, xdmf_datasets
+from test_io import read_h5, xdmf_datasets, xdmf_mesh
 
 HERE = Path(__file__).resolve().parent
 SCRIPT = HERE / "mpi_problem_check.py"
@@ -64,15 +64,14 @@ def _h5(tmp_path, xdmf):
     which dolfinx stored it (rank-dependent).  Coincident points (patch ends at junctions) sort by value."""
     sets = xdmf_datasets(xdmf)
     names = sorted(sets)
-    paths = [d for name in names for _, d in sets[name]]
-    geometry, topology, *values = read_h5(tmp_path, xdmf.with_suffix(".h5"),
-                                          ["/Mesh/mesh/geometry", "/Mesh/mesh/topology"] + paths)
+    items = [(f, d) for name in names for _, f, d in sets[name]]
+    geometry, topology, *values = read_h5(tmp_path, xdmf_mesh(xdmf) + items)
     n_p, n_c = len(geometry), len(topology)
     pcols, ccols = [geometry], [np.sort(geometry[topology], axis=1).reshape(n_c, -1)]
     for v in values:
         (pcols if v.size % n_p == 0 and v.shape[0] == n_p else ccols).append(v.reshape(v.shape[0], -1))
     pts, cells = np.hstack(pcols), np.hstack(ccols)
-    return {name: [t for t, _ in sets[name]] for name in names}, \
+    return {name: [t for t, _, _ in sets[name]] for name in names}, \
         pts[np.lexsort(pts.T[::-1])], cells[np.lexsort(cells.T[::-1])]
 
 

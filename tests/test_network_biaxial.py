@@ -164,15 +164,16 @@ def test_case2_biaxial_runs(case2_runs):
 
 def test_case2_outputs(case2_runs):
     """The CSV has one row per converged step (strain 0 … 2 %) equal to the run's rows (1e-15), the
-    XDMF/HDF5 series exist, the summary names the 6 unsupported fibres dropped (a part hanging from one
-    x = 1 node) and the bridging paths (Case2: no direct bridge; two-fibre paths x0–y1 through junction
-    185 carry > 90 % of the y reaction)."""
+    XDMF series exists (mesh file, one HDF5 file per written step: steps 0, 2, 4), the summary names the 6
+    unsupported fibres dropped (a part hanging from one x = 1 node) and the bridging paths (Case2: no direct
+    bridge; two-fibre paths x0–y1 through junction 185 carry > 90 % of the y reaction)."""
     runs, out = case2_runs
     run = runs["straight"]
     csv = read_csv(out / "straight.csv")
     assert len(csv["step"]) == len(run.rows) >= 5 and csv["strain"][-1] == pytest.approx(0.02, rel=1e-14)
     assert np.allclose(csv["sigma_y1_y_over_E"], run.column("sigma_y1_y_over_E"), rtol=1e-15, atol=0)
     assert (out / "straight.xdmf").is_file() and (out / "straight.h5").is_file()
+    assert len(list((out / "straight_steps").glob("straight_*.h5"))) == run.summary["xdmf_steps"] >= 3
     s = run.summary
     assert s["dropped_fibres"] == [69, 71, 72, 73, 137, 181]
     kinds = {b["kind"] for b in s["bridges"]}

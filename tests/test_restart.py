@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_io import read_h5, xdmf_datasets
+from test_io import read_h5, xdmf_datasets, xdmf_mesh
 
 from isofin_fx import benchmarks as B
 from isofin_fx import io, report
@@ -130,7 +130,8 @@ def test_killed_demo_keeps_every_finished_step(tmp_path):
     """demo_mainspring.py with 400 load steps in a subprocess, SIGKILLed once ≥ 3 steps are in its CSV (and
     a little later, at an arbitrary point of a step).  Every step in the CSV is in the checkpoint and the
     XDMF file (at most one more: the kill fell between writing the state and the CSV row), with the same λ;
-    the checkpointed U reproduces the CSV tip position and the XDMF displacement field to 1e-12."""
+    the checkpointed U reproduces the CSV tip position and the displacement field of every step the XDMF file
+    lists (each read from its own HDF5 file) to 1e-12."""
     env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
     cmd = [sys.executable, str(ROOT / "demos" / "demo_mainspring.py"), "--out", str(tmp_path), "--steps", "400",
            "--elements", "6"]
@@ -156,17 +157,83 @@ def test_killed_demo_keeps_every_finished_step(tmp_path):
     assert steps == list(range(len(steps))) and n <= len(steps) <= n + 1
     xdmf = xdmf_datasets(tmp_path / "single_patch.xdmf")["displacement"]
     assert n <= len(xdmf) <= len(steps)
-    fields = read_h5(tmp_path, tmp_path / "single_patch.h5", [item for _, item in xdmf[:n]])
+    fields = read_h5(tmp_path, [(file, item) for _, file, item in xdmf])
 
     model = B.mainspring_scene(degree=6, n_elements=6, radius=1e-3).model
     smp = io.Sampler(model)
     end = model.patches[0].nodes[-1]
-    for k in range(n):
+    for k in range(len(xdmf)):
         c = io.read_checkpoint(ck, k)
-        assert c["lam"] == rows["lam"][k] and xdmf[k][0] == pytest.approx(c["lam"], rel=1e-12, abs=1e-300)
-        tip = model.X[end] + c["U"][end, :3]
-        assert abs(tip[0] - rows["tip_x"][k]) <= 1e-12 and abs(tip[1] - rows["tip_y"][k]) <= 1e-12
+        assert xdmf[k][0] == pytest.approx(c["lam"], rel=1e-12, abs=1e-300)
         assert np.abs(_sorted_rows(fields[k]) - _sorted_rows(smp.displacement(c["U"]))).max() <= 1e-12
+        if k < n:
+            tip = model.X[end] + c["U"][end, :3]
+            assert c["lam"] == rows["lam"][k]
+            assert abs(tip[0] - rows["tip_x"][k]) <= 1e-12 and abs(tip[1] - rows["tip_y"][k]) <= 1e-12
+
+
+# writes steps k = 0, 1, … of a series on the points x_i = (i, 0, 0), segments j = (j, j + 1), until killed:
+# u = x + k, s = 2x₁ − k (point fields), c = j + k/2 (cell field)
+SERIES_SCRIPT = """
+import sys
+import numpy as np
+from mpi4py import MPI
+from isofin_fx import io
+n = int(sys.argv[2])
+x = np.c_[np.arange(n), np.zeros((n, 2))].astype(float)
+series = io.XDMFSeries(sys.argv[1], x, np.c_[np.arange(n - 1), np.arange(1, n)], comm=MPI.COMM_SELF)
+print("ready", flush=True)
+for k in range(10**6):
+    series.write(float(k), {"u": x + k, "s": 2.0 * x[:, 0] - k}, {"c": np.arange(n - 1) + 0.5 * k})
+"""
+
+
+def test_series_killed_while_writing_lists_only_complete_steps(tmp_path):
+    """8 processes writing a 20 000-point series (0.8 MB a step), SIGKILLed 0.02 … 0.5 s after all have
+    started writing, i.e. at arbitrary points of a write (dolfinx's HDF5 output, the renames, the XML).  In
+    each, the .xdmf parses and lists the steps 0 … K−1 at the times 0 … K−1, every listed step's file is
+    readable and holds the values of its step (to 1e-14 of the largest: dolfinx maps P1 values to the nodes
+    with round-off), and the step directory holds K or K + 1 files (the last may be renamed but not yet
+    listed).  With the earlier layout (every step appended to one .h5 in place) a kill could leave the
+    datasets of earlier steps unreadable."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    n = 20_000
+    paths = [tmp_path / f"run{i}" / "s.xdmf" for i in range(8)]
+    procs = [subprocess.Popen([sys.executable, "-c", SERIES_SCRIPT, str(p), str(n)], env=env, text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE) for p in paths]
+    try:
+        for proc in procs:
+            assert proc.stdout.readline() == "ready\n", proc.communicate()[1]
+        t0 = time.monotonic()
+        for proc, delay in zip(procs, np.linspace(0.02, 0.5, len(procs))):
+            time.sleep(max(0.0, t0 + delay - time.monotonic()))
+            proc.send_signal(signal.SIGKILL)
+    finally:
+        for proc in procs:
+            proc.kill()
+            proc.communicate()
+    assert all(proc.returncode == -signal.SIGKILL for proc in procs)   # still writing when killed
+
+    items, listed = [], []
+    for path in paths:
+        sets = xdmf_datasets(path)
+        n_steps = len(sets.get("u", []))
+        assert set(sets) == ({"u", "s", "c"} if n_steps else set())
+        assert all([t for t, _, _ in sets[name]] == list(range(n_steps)) for name in sets)
+        assert n_steps <= len(list((path.parent / "s_steps").glob("*.h5"))) <= n_steps + 1
+        listed.append(n_steps)
+        items += xdmf_mesh(path) + [(f, d) for name in ("u", "s", "c") for _, f, d in sets.get(name, [])]
+    assert sum(listed) > 0
+    data = iter(read_h5(tmp_path, items))
+    for n_steps in listed:
+        geometry, topology = next(data), next(data)
+        x = geometry[:, 0]
+        j = x[topology].min(axis=1)   # the segment of each cell row
+        expected = [geometry + k for k in range(n_steps)] + [2 * x - k for k in range(n_steps)] + \
+            [j + 0.5 * k for k in range(n_steps)]
+        for ref in expected:
+            got = next(data)
+            assert np.abs(got.reshape(ref.shape) - ref).max() <= 1e-14 * np.abs(ref).max()
 
 
 def test_cut_backs_stop_where_the_increment_no_longer_moves_lambda():
