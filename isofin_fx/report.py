@@ -30,7 +30,9 @@ class RunWriter:
     * ``<name>.csv``: step, lam, iterations, residual (last residual norm), energy (internal), external
       (potential of the loads), and the columns of ``row(problem, result)`` (a dict), if given;
     * ``<name>.checkpoint/``: the full state (:class:`~isofin_fx.io.Checkpoint`): U (n_nodes, 4), λ and
-      step, the other StepResult fields and the end moments' angles (their turn count).
+      step, the other StepResult fields, the retry that converged the step (``timings["retry"]``: a restart
+      starts the next step with the same try as the uninterrupted run) and the end moments' angles (their turn
+      count).
 
     With ``restart=True``, :meth:`start` reads the checkpoint of an earlier (killed or finished) run, sets the
     end moments' angles of its last step, rewrites the XDMF and CSV of its steps and returns them as the
@@ -67,6 +69,7 @@ class RunWriter:
         if checkpoint:  # the state first: the CSV and XDMF never hold a step the checkpoint has not
             self._checkpoint.write(r.step, r.lam, r.U, moment_angles=np.array(
                 [np.nan if m.angle is None else m.angle for m in self.problem.scene.moments]),
+                retry=np.int64(r.timings.get("retry", 0)),
                 **{k: np.asarray(getattr(r, k), dtype=float) for k in _CHECKPOINT_FIELDS})
         self._xdmf.write(float(r.lam), point_fields={"displacement": self._smp.displacement(r.U),
                                                      "twist": self._smp.twist(r.U)},
@@ -93,7 +96,8 @@ def restart(path, problem):
             raise ValueError(f"checkpoint {str(path)!r} holds a state of shape {c['U'].shape}, the problem has "
                              f"({problem.n_nodes}, 4)")
         history.append(StepResult(c["step"], c["lam"], c["U"], int(c["iterations"]), c["residuals"].tolist(),
-                                  c["energy"], float(c["external"]), c["f_int"], float(c["seconds"])))
+                                  c["energy"], float(c["external"]), c["f_int"], float(c["seconds"]),
+                                  dict(retry=int(c["retry"])) if "retry" in c else {}))
     angles = c["moment_angles"]
     if len(angles) != len(problem.scene.moments):
         raise ValueError(f"checkpoint {str(path)!r} has {len(angles)} end-moment angles, the problem "

@@ -67,7 +67,9 @@ class NewtonOptions:
     reference frames (path independent).
 
     Step control (:func:`solve`): secant predictor (with the exact tangent only if it does not raise the
-    total energy: a secant of rotating parts stretches them), halving cut-back on failure (at most
+    total energy: a secant of rotating parts stretches them), retries of a failed step as ``tangent`` and
+    ``line_search`` ask for (after a hard step, one of more than 10 iterations that only the line-search retry
+    converged, the next step starts with that retry: such steps come in runs), halving cut-back on failure (at most
     ``max_cuts`` in a row), growth by ``growth`` after success up to the nominal increment; the run stops
     (ConvergenceError) after ``crawl`` consecutive steps shorter than 1e-2 of the nominal one.
     """
@@ -128,7 +130,7 @@ class StepResult:
     (by role and term, see Problem.energy_by_role), external potential, internal force vector, wall time,
     and ``timings`` (seconds in kernel_assembly, solve, noise; ``criterion``: the test that ended the step;
     ``tangent_reversal``: Problem.tangent_reversal before the frames were rebased; ``rebased``: Gauss points
-    rebased after the step)."""
+    rebased after the step; ``retry``: the index of the try of ``solvers._step`` that converged it)."""
 
     step: int
     lam: float
@@ -203,6 +205,22 @@ def _update(problem, U, lam, out, opt, t, state):
         t0 = time.perf_counter()
         problem.evaluate(U, lam, order=2, mip=opt.tangent == "mip")  # fresh tangent (BCs were applied)
         t["kernel_assembly"] += time.perf_counter() - t0
+
+
+def _tries(opt):
+    """The tries of :func:`_step`: [(options, label)]."""
+    exact = replace(opt, tangent="exact", line_search=opt.line_search is True)
+    tries = [(opt, "")] + ([(exact, " (exact retry)")] if opt.tangent == "mip" else [])
+    if opt.line_search == "retry":
+        tries.append((replace(exact, line_search=True), " (line-search retry)"))
+    return tries
+
+
+def _first_try(opt, iterations, retry):
+    """The try of :func:`_step` to start the next step with: after a hard step (more than 10 Newton
+    iterations) that only the line-search retry converged, that retry (such steps come in runs: a part of
+    the structure snapping through), else the first."""
+    return retry if iterations > 10 and opt.line_search == "retry" and retry == len(_tries(opt)) - 1 else 0
 
 
 _MIP_DIVERGENCE = 10.0  # residual growth that ends a mixed-integration-point attempt (solve retries exactly)
@@ -288,27 +306,32 @@ def newton(problem, U0, lam, opt, U_prev=None, history=None):
                              + (f", noise {noise:.2e})" if noise is not None else ")"))
 
 
-def _step(problem, guess, lam, opt, U_start, attempt):
+def _step(problem, guess, lam, opt, U_start, attempt, first=0):
     """Newton at λ from ``guess``, then the retries ``opt`` asks for: the exact tangent after a failure with
     the mixed-point one (its stresses can overshoot after a large first update), then the exact tangent with
-    a line search (``line_search="retry"``).  ``attempt`` collects the residual norms of the last try.
-    Returns newton's tuple (its criterion labelled with the retry) or raises the last FloatingPointError."""
-    exact = replace(opt, tangent="exact", line_search=opt.line_search is True)
-    tries = [(opt, "")] + ([(exact, " (exact retry)")] if opt.tangent == "mip" else [])
-    if opt.line_search == "retry":
-        tries.append((replace(exact, line_search=True), " (line-search retry)"))
-    for k, (o, label) in enumerate(tries):
-        if k:
+    a line search (``line_search="retry"``).  ``first`` > 0 (:func:`solve`: the try that converged the last
+    hard step) is tried first without the fallback acceptance; if it does not converge, the others follow in
+    their order and then ``first`` again, as the last resort, with it.  ``attempt`` collects the residual norms of the last try.
+    Returns (newton's tuple with its criterion labelled with the retry, index of the try) or raises the last
+    FloatingPointError."""
+    tries = _tries(opt)
+    first = min(first, len(tries) - 1)
+    order = [first] + [k for k in range(len(tries)) if k != first] + ([first] if first else [])
+    for n, k in enumerate(order):
+        if n or k:
             problem.reset_linearisation()
             attempt.clear()
+        o, label = tries[k]
+        if n == 0 and first:  # a shortcut: it must converge by a criterion, else the usual order decides
+            o = replace(o, fallback=None)
         try:
             result = newton(problem, guess, lam, o, U_start, history=attempt)
         except FloatingPointError:
-            if k == len(tries) - 1:
+            if n == len(order) - 1:
                 raise
             continue
         result[4]["criterion"] += label
-        return result
+        return result, k
 
 
 def _safeguarded(problem, secant, U_start, lam):
@@ -389,6 +412,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
     span = lam_end - lam0
     dl_max = span / n_steps
     dl, lam, cuts, crawling, attempts = dl_max, results[-1].lam, 0, 0, []
+    first = _first_try(opt, results[-1].iterations, results[-1].timings.get("retry", 0))
     while (lam_end - lam) * np.sign(span) > 1e-14 * abs(span):
         step = dl if abs(lam_end - lam) > abs(dl) * (1 + 1e-12) else lam_end - lam
         t0 = time.perf_counter()
@@ -400,7 +424,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
                 guess = _safeguarded(problem, guess, U_start, lam + step)
         attempt = []
         try:
-            Un, out, its, hist, tim = _step(problem, guess, lam + step, opt, U_start, attempt)
+            (Un, out, its, hist, tim), k = _step(problem, guess, lam + step, opt, U_start, attempt, first)
         except FloatingPointError as err:
             problem.reset_linearisation()
             cuts += 1
@@ -417,8 +441,10 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
             continue
         lam += step
         cuts, attempts = 0, []
+        tim["retry"] = k
         crawling = crawling + 1 if abs(step) < 1e-2 * abs(dl_max) else 0
         prev = results[-1]
+        first = _first_try(opt, its, k)
         tim["tangent_reversal"] = problem.tangent_reversal(Un)
         tim["rebased"] = problem.update_frames(Un, opt.rebase, tim["tangent_reversal"])
         res = StepResult(len(results), lam, Un, its, hist, out["energy"], out["external"], out["f_int"],

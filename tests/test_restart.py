@@ -13,6 +13,9 @@ from test_io import read_h5, xdmf_datasets, xdmf_mesh
 
 from isofin_fx import benchmarks as B
 from isofin_fx import io, report
+from isofin_fx.boxload import box_scene
+from isofin_fx.junctions import Undulation, build_model
+from isofin_fx.network import voronoi_network
 from isofin_fx.problem import Problem
 from isofin_fx.solvers import ConvergenceError, NewtonOptions, solve
 
@@ -260,3 +263,37 @@ def test_restart_of_a_spatial_run_replays_the_rebased_frames():
     cont = solve(pb, n_steps=4, history=full[:2])
     assert [r.lam for r in cont] == [r.lam for r in full]
     assert np.array_equal(cont[-1].U, full[-1].U)
+
+
+def test_restart_after_a_hard_step_starts_with_its_retry(tmp_path):
+    """Undulated 15-seed network (generator and undulation seed 5, p = 3, h = 0.05), BIAX in increments of
+    2 % to 13 %: near 11.6 % strain a step is hard (more than 10 iterations, converged only by the
+    line-search retry), so the next step starts with that retry (``solvers._first_try``).  The checkpoint
+    keeps the try; a run killed after the hard step and restarted from its checkpoint on a fresh Problem
+    takes the uninterrupted run's tries and repeats its remaining steps bit for bit."""
+    nm = build_model(voronoi_network(15, 5), radius=1e-3, degree=3, h=0.05,
+                     undulation=Undulation(0.025, relative=True, seed=5))
+    scene = box_scene(nm, "BIAX", 0.5).scene
+    opt = NewtonOptions.for_networks()
+    full = solve(Problem(scene), n_steps=13, lam_end=0.26, options=opt)
+    hard = [r.step for r in full if r.iterations > 10 and r.timings["criterion"].endswith("(line-search retry)")]
+    assert hard and hard[0] < len(full) - 1  # the premise: a hard step before the end
+    k = hard[0]
+
+    pb = Problem(scene)
+    writer = report.RunWriter(tmp_path, "net")
+
+    def cut_off(result):
+        writer(result)
+        if result.step == k:
+            raise Killed
+
+    with pytest.raises(Killed):
+        solve(pb, n_steps=13, lam_end=0.26, options=opt, callback=cut_off, history=writer.start(pb))
+    pb2 = Problem(scene)
+    history = report.RunWriter(tmp_path, "net", restart=True).start(pb2)
+    assert history[-1].timings["retry"] == full[k].timings["retry"] == 2
+    again = solve(pb2, n_steps=13, lam_end=0.26, options=opt, history=history)
+    assert [r.timings["criterion"] for r in again[k + 1:]] == [r.timings["criterion"] for r in full[k + 1:]]
+    assert [r.lam for r in again] == [r.lam for r in full]
+    assert np.array_equal(again[-1].U, full[-1].U)
