@@ -72,6 +72,11 @@ class NewtonOptions:
     converged, the next step starts with that retry: such steps come in runs), halving cut-back on failure (at most
     ``max_cuts`` in a row), growth by ``growth`` after success up to the nominal increment; the run stops
     (ConvergenceError) after ``crawl`` consecutive steps shorter than 1e-2 of the nominal one.
+    ``jump``: when a step has failed after every cut-back, it is tried once more from the last converged state
+    (no predictor) with these increments (× the nominal one, in turn) before the run stops.  Under displacement
+    control a part of a network can snap through: the load path has a fold just ahead, no step short of it
+    converges, but one beyond it lands on the branch the structure snaps to (the quasi-static response
+    jumps, as in experiments).  Such steps are marked " (jump)" in ``timings["criterion"]``.
     """
 
     rtol: float = 1e-10
@@ -92,6 +97,7 @@ class NewtonOptions:
     damping: bool = False
     tangent: str = "exact"
     rebase: float = 1.0
+    jump: tuple = ()
 
     def __post_init__(self):
         if self.criterion not in ("tight", "paper", "energy"):
@@ -112,6 +118,8 @@ class NewtonOptions:
             raise ValueError(f"unknown tangent {self.tangent!r}; use 'exact' or 'mip'")
         if self.rebase is not None and not (-1 < self.rebase <= 1):
             raise ValueError(f"rebase must be None or a cosine in (-1, 1], got {self.rebase}")
+        if not all(isinstance(f, numbers.Real) and 0 < f <= 10 for f in self.jump):
+            raise ValueError(f"jump must be a tuple of increments in (0, 10] (× the nominal one), got {self.jump!r}")
         if self.fallback is not None and not (0 < self.fallback < 1):
             raise ValueError(f"fallback must be None or lie in (0, 1), got {self.fallback}")
 
@@ -119,9 +127,10 @@ class NewtonOptions:
     def for_networks(cls, **kw):
         """Production settings for fibre networks: energy criterion, fallback at the reference code's
         5e-3 residual ratio, 10 cut-backs, mixed-integration-point tangent, a line-search retry of failed
-        steps.  Verification: ``for_networks(etol=1e-14, noise_hits=2, fallback=None)``."""
-        return cls(**{**dict(criterion="energy", fallback=5e-3, max_cuts=10, tangent="mip", line_search="retry"),
-                      **kw})
+        steps, jumps of ¼, ½, 1 and 2 nominal increments past a snap-through.  Verification:
+        ``for_networks(etol=1e-14, noise_hits=2, fallback=None)``."""
+        return cls(**{**dict(criterion="energy", fallback=5e-3, max_cuts=10, tangent="mip", line_search="retry",
+                             jump=(0.25, 0.5, 1.0, 2.0)), **kw})
 
 
 @dataclass
@@ -380,8 +389,9 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
     from the last (its U and λ replace ``U0``), numbers its steps on from there and takes the secant
     predictor from the last two; ``n_steps`` and ``lam_end`` are those of the whole run (λ starts at the
     history's first step), so the increments, and with them the answers, are the uninterrupted run's
-    (unless a cut-back was still being regrown when the history ended; with ``tangent="mip"`` the restart
-    begins from a fresh linearisation, so the answers agree to the Newton tolerance).
+    (unless a cut-back was still being regrown or the last step was a jump when the history ended; with
+    ``tangent="mip"`` the restart begins from a fresh linearisation, so the answers agree to the Newton
+    tolerance).
 
     Returns the list of StepResults (including the initial state as step 0, or the history); raises
     ConvergenceError (every converged step already passed to ``callback``) when a step fails after every
@@ -411,7 +421,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
             callback(results[0])
     span = lam_end - lam0
     dl_max = span / n_steps
-    dl, lam, cuts, crawling, attempts = dl_max, results[-1].lam, 0, 0, []
+    dl, lam, cuts, crawling, attempts, jumps, n_jumps = dl_max, results[-1].lam, 0, 0, [], None, 0
     first = _first_try(opt, results[-1].iterations, results[-1].timings.get("retry", 0))
     while (lam_end - lam) * np.sign(span) > 1e-14 * abs(span):
         step = dl if abs(lam_end - lam) > abs(dl) * (1 + 1e-12) else lam_end - lam
@@ -422,28 +432,41 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
             guess = U_start + (step / (results[-1].lam - prev.lam)) * (U_start - prev.U)
             if opt.tangent == "exact":  # the mixed-point tangent continues best from the plain secant
                 guess = _safeguarded(problem, guess, U_start, lam + step)
+        if jumps is not None:  # past an instability: from the last converged state
+            guess = U_start
         attempt = []
         try:
             (Un, out, its, hist, tim), k = _step(problem, guess, lam + step, opt, U_start, attempt, first)
         except FloatingPointError as err:
             problem.reset_linearisation()
-            cuts += 1
             attempts.append(dict(attempted_lambda=lam + step, error=str(err), residuals=attempt))
-            if cuts > opt.max_cuts or abs(step) / 2 <= 1e-9 * abs(dl_max):  # (a step that no longer moves λ)
-                report = dict(last_converged_lambda=lam, last_converged_step=results[-1].step,
-                              attempted_lambda=lam + step, error=str(err), cut_backs=cuts - 1,
-                              residuals=attempt, attempts=attempts,
-                              suggestion="use more load steps, displacement or arc-length control, "
-                                         "or check supports (a free rigid-body mode makes the tangent singular)")
-                raise ConvergenceError(f"step to lambda={lam + step:.6g} failed after {cuts - 1} cut-backs: "
-                                       f"{err}", report) from err
-            dl = step / 2
-            continue
+            if jumps is None:
+                cuts += 1
+                if cuts <= opt.max_cuts and abs(step) / 2 > 1e-9 * abs(dl_max):  # (else λ no longer moves)
+                    dl = step / 2
+                    continue
+                left = abs(lam_end - lam)
+                jumps = sorted({min(f * abs(dl_max), left) for f in opt.jump})
+                n_jumps = len(jumps)
+            if jumps:
+                dl = np.sign(span) * jumps.pop(0)
+                continue
+            report = dict(last_converged_lambda=lam, last_converged_step=results[-1].step,
+                          attempted_lambda=lam + step, error=str(err), cut_backs=cuts - 1,
+                          jumps=n_jumps, residuals=attempt, attempts=attempts,
+                          suggestion="use more load steps, displacement or arc-length control, "
+                                     "or check supports (a free rigid-body mode makes the tangent singular)")
+            raise ConvergenceError(f"step to lambda={lam + step:.6g} failed after {cuts - 1} cut-backs"
+                                   + (f" and {n_jumps} jumps" if n_jumps else "") + f": {err}",
+                                   report) from err
         lam += step
         cuts, attempts = 0, []
         tim["retry"] = k
+        if jumps is not None:
+            tim["criterion"] += " (jump)"
         crawling = crawling + 1 if abs(step) < 1e-2 * abs(dl_max) else 0
-        prev = results[-1]
+        prev = results[-1] if jumps is None else None  # no secant across a jump
+        jumps = None
         first = _first_try(opt, its, k)
         tim["tangent_reversal"] = problem.tangent_reversal(Un)
         tim["rebased"] = problem.update_frames(Un, opt.rebase, tim["tangent_reversal"])

@@ -9,9 +9,13 @@ ill-conditioned (junction arcs and strips ~1e10 times stiffer than fibre bending
 round-off moves the converged state in soft directions: two *serial* runs that differ only in the
 factorisation (MUMPS vs PETSc's native LU, ``-isofin_pc_factor_mat_solver_type petsc``) differ by 1.3e-10
 (Case2) and 5.5e-9 (voronoi60_seed1) in the DOF vector and 2.4e-11 / 1.9e-9 in the reactions, energies
-1.2e-11 / 1.5e-11 (measured 2026-12-13).  The 2-rank runs differ from the serial ones by as much (7e-11 /
-2e-8, 2.4e-11 / 1.9e-9, 6e-12 / 7e-12), so the network tolerances are this round-off spread with a margin:
-Case2 u 1e-9, reactions and energies 1e-10; voronoi u 1e-7, reactions 1e-8, energies 1e-10.
+1.2e-11 / 1.5e-11 (measured 2026-12-13, reference BLAS).  The 2-rank runs differ from the serial ones by as
+much (7e-11 / 2e-8, 2.4e-11 / 1.9e-9, 6e-12 / 7e-12).  With OpenBLAS (``make setup``; other rounding in the
+factorisation's dense blocks) the voronoi spread is larger: MUMPS vs PETSc LU u 6.6e-8, reactions 2.0e-9,
+σ_xx at the first step 1.9e-7 of the largest σ_xx (2.8e-17 of 6.9e-11: the floppy network's small first
+reaction); 2 ranks vs serial the same (6.6e-8, 2.2e-9, 1.9e-7; measured 2026-12-14).  So the network
+tolerances are this round-off spread with a margin: Case2 u 1e-9, reactions and energies 1e-10; voronoi u
+5e-7, reactions 1e-8, energies 1e-10, face stresses 1e-6.
 """
 from pathlib import Path
 
@@ -26,7 +30,7 @@ from test_io import read_h5, xdmf_datasets, xdmf_mesh
 HERE = Path(__file__).resolve().parent
 SCRIPT = HERE / "mpi_problem_check.py"
 TOL = {"mainspring": (1e-10, 1e-10, 1e-10), "bend45": (1e-10, 1e-10, 1e-10),
-       "case2": (1e-9, 1e-10, 1e-10), "voronoi": (1e-7, 1e-8, 1e-10)}   # u, reactions, energies
+       "case2": (1e-9, 1e-10, 1e-10), "voronoi": (5e-7, 1e-8, 1e-10)}   # u, reactions, energies
 
 pytestmark = pytest.mark.mpi
 
@@ -94,10 +98,12 @@ def test_parallel_xdmf_equals_serial(runs, tmp_path, case, rel):
 @pytest.mark.parametrize("case", ["case2", "voronoi"])
 def test_parallel_csv_equals_serial(runs, case):
     """The step table written by rank 0 of the 2-rank run: same columns and steps as the serial one, the
-    face stresses (sums of reactions with cancellation) to 1e-8 of the largest: serial MUMPS vs serial PETSc
-    LU differ by 1.3e-9 / 2.2e-9 (x1 / y1, voronoi), the 2-rank run by 9e-10 / 2.5e-9 (both networks)."""
+    face stresses (sums of reactions with cancellation) to 1e-8 of the largest for Case2 and 1e-6 for voronoi:
+    serial MUMPS vs serial PETSc LU differ by 1.9e-7 / 4.7e-9 (x1 / y1, voronoi, OpenBLAS; 1.3e-9 / 2.2e-9 with
+    the reference BLAS), the 2-rank run by 1.9e-7 / 5.0e-9 (see the module docstring)."""
     one, two = (read_csv(runs[n] / case / f"{case}.csv") for n in (0, 2))
     assert list(two) == list(one)
     assert np.array_equal(two["strain"], one["strain"]) and one["strain"][-1] == pytest.approx(0.01, rel=1e-14)
+    tol = 1e-6 if case == "voronoi" else 1e-8
     for key in ("sigma_x1_x_over_E", "sigma_y1_y_over_E"):
-        assert np.abs(two[key] - one[key]).max() <= 1e-8 * np.abs(one[key]).max(), key
+        assert np.abs(two[key] - one[key]).max() <= tol * np.abs(one[key]).max(), key

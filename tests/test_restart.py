@@ -12,11 +12,13 @@ import pytest
 from test_io import read_h5, xdmf_datasets, xdmf_mesh
 
 from isofin_fx import benchmarks as B
-from isofin_fx import io, report
+from isofin_fx import curves, io, report
 from isofin_fx.boxload import box_scene
 from isofin_fx.junctions import Undulation, build_model
 from isofin_fx.network import voronoi_network
+from isofin_fx.model import Material, Model, circular_section
 from isofin_fx.problem import Problem
+from isofin_fx.scene import Scene
 from isofin_fx.solvers import ConvergenceError, NewtonOptions, solve
 
 ROOT = Path(__file__).parents[1]
@@ -266,34 +268,84 @@ def test_restart_of_a_spatial_run_replays_the_rebased_frames():
 
 
 def test_restart_after_a_hard_step_starts_with_its_retry(tmp_path):
-    """Undulated 15-seed network (generator and undulation seed 5, p = 3, h = 0.05), BIAX in increments of
-    2 % to 13 %: near 11.6 % strain a step is hard (more than 10 iterations, converged only by the
-    line-search retry), so the next step starts with that retry (``solvers._first_try``).  The checkpoint
-    keeps the try; a run killed after the hard step and restarted from its checkpoint on a fresh Problem
-    takes the uninterrupted run's tries and repeats its remaining steps bit for bit."""
+    """Undulated 15-seed network (generator and undulation seed 5, p = 3, h = 0.05), BIAX in nominal
+    increments of 1 % strain: the first step of a full increment that is hard (more than 10 iterations,
+    converged only by the line-search retry) makes the next step start with that retry
+    (``solvers._first_try``).  The checkpoint keeps the try; a run killed after the hard step and restarted
+    from its checkpoint on a fresh Problem takes the uninterrupted run's tries and repeats its next two steps
+    bit for bit."""
     nm = build_model(voronoi_network(15, 5), radius=1e-3, degree=3, h=0.05,
                      undulation=Undulation(0.025, relative=True, seed=5))
     scene = box_scene(nm, "BIAX", 0.5).scene
     opt = NewtonOptions.for_networks()
-    full = solve(Problem(scene), n_steps=13, lam_end=0.26, options=opt)
-    hard = [r.step for r in full if r.iterations > 10 and r.timings["criterion"].endswith("(line-search retry)")]
-    assert hard and hard[0] < len(full) - 1  # the premise: a hard step before the end
-    k = hard[0]
 
+    def hard_step(results):
+        """The first hard line-search-retry step of a full increment (its successor is then a restart's)."""
+        return next((r.step for r in results[1:] if r.iterations > 10
+                     and r.timings["criterion"].endswith("(line-search retry)")
+                     and r.lam - results[r.step - 1].lam == pytest.approx(0.02, rel=1e-9)), None)
+
+    def run(pb, history=(), writer=None, stop=None):
+        """Steps until ``stop`` (default: two steps after the hard one)."""
+        steps = list(history)
+
+        def callback(r):
+            if writer:
+                writer(r)
+            steps.append(r)
+            k = hard_step(steps) if stop is None else stop - 2
+            if k is not None and r.step >= (k + 2 if stop is None else stop):
+                raise Killed
+
+        with pytest.raises(Killed):
+            solve(pb, n_steps=50, options=opt, callback=callback, history=list(history))
+        return steps
+
+    full = run(Problem(scene))
+    k = hard_step(full)
     pb = Problem(scene)
     writer = report.RunWriter(tmp_path, "net")
-
-    def cut_off(result):
-        writer(result)
-        if result.step == k:
-            raise Killed
-
-    with pytest.raises(Killed):
-        solve(pb, n_steps=13, lam_end=0.26, options=opt, callback=cut_off, history=writer.start(pb))
+    run(pb, history=writer.start(pb), writer=writer, stop=k)  # killed after the hard step
     pb2 = Problem(scene)
     history = report.RunWriter(tmp_path, "net", restart=True).start(pb2)
-    assert history[-1].timings["retry"] == full[k].timings["retry"] == 2
-    again = solve(pb2, n_steps=13, lam_end=0.26, options=opt, history=history)
+    assert history[-1].step == k and history[-1].timings["retry"] == full[k].timings["retry"] == 2
+    again = run(pb2, history=history, stop=k + 2)
     assert [r.timings["criterion"] for r in again[k + 1:]] == [r.timings["criterion"] for r in full[k + 1:]]
     assert [r.lam for r in again] == [r.lam for r in full]
     assert np.array_equal(again[-1].U, full[-1].U)
+
+
+def _shallow_truss(P, h=0.1, r=2e-3):
+    """Two straight beams (p = 3, 4 elements each) from (∓1, 0) to the crown (0, h), pinned at the feet,
+    joined by a bending strip, crown load −P along y: snaps through to the inverted shape near P = 0.0046."""
+    m = Model()
+    sec, mat = circular_section(r), Material(1e6, 0.3)
+    left = m.add_patch(curves.line([-1, 0, 0], [0, h, 0], degree=3, n_elements=4), sec, mat)
+    right = m.add_patch(curves.line([0, h, 0], [1, 0, 0], degree=3, n_elements=4), sec, mat,
+                        shared={0: left[-1]})
+    m.join(0, 1)
+    s = Scene(m)
+    s.pin(left[0])
+    s.pin(right[-1])
+    s.load(left[-1], (1,), -P)
+    return s
+
+
+def test_failed_step_tries_the_jumps_before_it_stops():
+    """Snap-through of a shallow two-beam truss under load control, λ to 2 in 10 steps of 0.2 with at most
+    14 Newton iterations a step (the default 30 snaps through in one 24-iteration step): the steps crawl to
+    the limit point λ* = 0.458 where nothing converges; with ``jump`` the failed step is then tried from the
+    last converged state with 1/4, 1/2, 1 and 2 nominal increments, exactly those (λ* + 0.05, 0.1, 0.2, 0.4),
+    before the run stops with a report that counts them; without, it stops at once."""
+    for jump in ((), (0.25, 0.5, 1.0, 2.0)):
+        with pytest.raises(ConvergenceError) as err:
+            solve(Problem(_shallow_truss(0.01)), n_steps=10, lam_end=2.0,
+                  options=NewtonOptions(max_iter=14, jump=jump))
+        rep = err.value.report
+        assert rep["last_converged_lambda"] == pytest.approx(0.458, abs=1e-3)
+        tried = [a["attempted_lambda"] - rep["last_converged_lambda"] for a in rep["attempts"][-len(jump):]]
+        if jump:
+            assert rep["jumps"] == 4 and "and 4 jumps" in str(err.value)
+            assert np.allclose(tried, [0.05, 0.1, 0.2, 0.4], rtol=1e-12, atol=0)
+        else:
+            assert rep["jumps"] == 0 and "jumps" not in str(err.value)
