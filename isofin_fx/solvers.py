@@ -72,8 +72,9 @@ class NewtonOptions:
     converged, the next step starts with that retry: such steps come in runs), halving cut-back on failure (at most
     ``max_cuts`` in a row), growth by ``growth`` after success up to the nominal increment; the run stops
     (ConvergenceError) after ``crawl`` consecutive steps shorter than 1e-2 of the nominal one.
-    ``jump``: when a step has failed after every cut-back, it is tried once more from the last converged state
-    (no predictor) with these increments (× the nominal one, in turn) before the run stops.  Under displacement
+    ``jump``: when a step has failed after every cut-back, or the steps crawl, the next step is tried from the
+    last converged state (no predictor) with these increments (× the nominal one, in turn) before the run
+    stops.  Under displacement
     control a part of a network can snap through: the load path has a fold just ahead, no step short of it
     converges, but one beyond it lands on the branch the structure snaps to (the quasi-static response
     jumps, as in experiments).  Such steps are marked " (jump)" in ``timings["criterion"]``.
@@ -445,18 +446,17 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
                 if cuts <= opt.max_cuts and abs(step) / 2 > 1e-9 * abs(dl_max):  # (else λ no longer moves)
                     dl = step / 2
                     continue
-                left = abs(lam_end - lam)
-                jumps = sorted({min(f * abs(dl_max), left) for f in opt.jump})
+                jumps = sorted({min(f * abs(dl_max), abs(lam_end - lam)) for f in opt.jump})
                 n_jumps = len(jumps)
             if jumps:
                 dl = np.sign(span) * jumps.pop(0)
                 continue
             report = dict(last_converged_lambda=lam, last_converged_step=results[-1].step,
-                          attempted_lambda=lam + step, error=str(err), cut_backs=cuts - 1,
+                          attempted_lambda=lam + step, error=str(err), cut_backs=max(cuts - 1, 0),
                           jumps=n_jumps, residuals=attempt, attempts=attempts,
                           suggestion="use more load steps, displacement or arc-length control, "
                                      "or check supports (a free rigid-body mode makes the tangent singular)")
-            raise ConvergenceError(f"step to lambda={lam + step:.6g} failed after {cuts - 1} cut-backs"
+            raise ConvergenceError(f"step to lambda={lam + step:.6g} failed after {max(cuts - 1, 0)} cut-backs"
                                    + (f" and {n_jumps} jumps" if n_jumps else "") + f": {err}",
                                    report) from err
         lam += step
@@ -475,6 +475,12 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
         results.append(res)
         if callback:
             callback(res)
+        left = abs(lam_end - lam)
+        if crawling >= opt.crawl and opt.jump and left > 1e-14 * abs(span):  # crawling towards a fold
+            jumps = sorted({min(f * abs(dl_max), left) for f in opt.jump})
+            n_jumps, crawling = len(jumps), 0
+            dl = np.sign(span) * jumps.pop(0)
+            continue
         if crawling >= opt.crawl:
             raise ConvergenceError(f"stuck at lambda={lam:.6g}: {crawling} consecutive steps below 1e-2 of the "
                                    "nominal increment", dict(last_converged_lambda=lam, crawl=crawling,

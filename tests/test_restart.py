@@ -349,3 +349,24 @@ def test_failed_step_tries_the_jumps_before_it_stops():
             assert np.allclose(tried, [0.05, 0.1, 0.2, 0.4], rtol=1e-12, atol=0)
         else:
             assert rep["jumps"] == 0 and "jumps" not in str(err.value)
+
+
+def test_a_crawl_to_a_snap_through_ends_in_a_jump_to_the_snapped_branch():
+    """The truss above with ``crawl=3`` (the run stops after 3 consecutive steps below 1 % of the nominal
+    increment): with at most 14 iterations the steps crawl to the limit point λ* = 0.458 and the run stops
+    ("stuck") — unless ``jump`` is given: then the next step goes from the last converged state by 1/4
+    nominal increment to λ* + 0.05, lands on the snapped (inverted) branch and the run ends at λ = 2 in the
+    state the default run (30 iterations, which snaps through in one step from 0.4 to 0.6) reaches there,
+    independently: to 1e-9 of the crown's displacement (measured 2e-12)."""
+    scene = _shallow_truss(0.01)
+    crown = int(scene.model.patches[0].nodes[-1])
+    ref = solve(Problem(scene), n_steps=10, lam_end=2.0)
+    with pytest.raises(ConvergenceError, match="stuck at lambda=0.458"):
+        solve(Problem(scene), n_steps=10, lam_end=2.0, options=NewtonOptions(max_iter=14, crawl=3))
+    res = solve(Problem(scene), n_steps=10, lam_end=2.0,
+                options=NewtonOptions(max_iter=14, crawl=3, jump=(0.25, 0.5, 1.0, 2.0)))
+    jumps = [r for r in res if r.timings.get("criterion", "").endswith("(jump)")]
+    assert len(jumps) == 1 and jumps[0].lam - res[jumps[0].step - 1].lam == pytest.approx(0.05, rel=1e-12)
+    assert ref[-1].U[crown, 1] < -2 * 0.1  # the reference is on the inverted branch (crown below −h)
+    assert res[-1].lam == ref[-1].lam == pytest.approx(2.0, rel=1e-14)
+    assert np.abs(res[-1].U - ref[-1].U).max() <= 1e-9 * abs(ref[-1].U[crown, 1])
