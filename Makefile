@@ -14,12 +14,6 @@ $(STAMP): pyproject.toml Makefile
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
 	    python3-dolfinx-real python3-numba python3-scipy python3-pytest python3-venv \
 	    xvfb libgl1 libosmesa6 libegl1 openmpi-bin > /dev/null; fi
-	@# OpenBLAS (serial: MPI ranks, not threads, share the cores) instead of the reference BLAS: MUMPS
-	@# factorises the 180k-DOF network 1.7x faster; Debian's alternatives pick it up for PETSc's libblas.so.3
-	@if [ ! -e /usr/lib/x86_64-linux-gnu/openblas-serial/libblas.so.3 ]; then \
-	  echo "[setup] installing OpenBLAS (libopenblas0-serial) for MUMPS"; \
-	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libopenblas0-serial > /dev/null) \
-	  || echo "[setup] warning: OpenBLAS not installed (no apt access?): the reference BLAS works, slower"; fi
 	@test -x $(PY) || /usr/bin/python3 -m venv --system-site-packages $(VENV)
 	@/usr/bin/python3 -c "import numpy; print('numpy==' + numpy.__version__)" > $(VENV)/constraints.txt
 	$(PY) -m pip install -q -c $(VENV)/constraints.txt -e '.[plot,test]'

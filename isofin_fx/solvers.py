@@ -321,7 +321,8 @@ def _step(problem, guess, lam, opt, U_start, attempt, first=0):
     the mixed-point one (its stresses can overshoot after a large first update), then the exact tangent with
     a line search (``line_search="retry"``).  ``first`` > 0 (:func:`solve`: the try that converged the last
     hard step) is tried first without the fallback acceptance; if it does not converge, the others follow in
-    their order and then ``first`` again, as the last resort, with it.  ``attempt`` collects the residual norms of the last try.
+    their order and then ``first`` again, as the last resort, with it.  ``attempt`` collects the residual
+    norms of the last try.
     Returns (newton's tuple with its criterion labelled with the retry, index of the try) or raises the last
     FloatingPointError."""
     tries = _tries(opt)
@@ -342,6 +343,11 @@ def _step(problem, guess, lam, opt, U_start, attempt, first=0):
             continue
         result[4]["criterion"] += label
         return result, k
+
+
+def _jumps(opt, dl_max, left):
+    """The increment sizes |Δλ| of the jumps (``opt.jump`` × |dl_max|, at most ``left``), smallest first."""
+    return sorted({min(f * abs(dl_max), abs(left)) for f in opt.jump})
 
 
 def _safeguarded(problem, secant, U_start, lam):
@@ -381,16 +387,17 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
 
     A failed step (no convergence, NaN, divergence, singular tangent) is retried with half the increment, at
     most ``options.max_cuts`` times in a row and not below 1e-9 of the nominal increment; after a success the
-    increment grows by ``options.growth`` up to the nominal one; the last step lands exactly on ``lam_end``.  ``callback(result)`` is called with each
-    converged :class:`StepResult` before the next step starts (write results there).  When a step fails
-    for good, :class:`ConvergenceError` reports the last converged step and λ, the residual norms of the
-    last attempt (``residuals``) and of every attempt (``attempts``), and a ``suggestion``.
+    increment grows by ``options.growth`` up to the nominal one; the last step lands exactly on ``lam_end``.
+    ``callback(result)`` is called with each converged :class:`StepResult` before the next step starts (write
+    results there).  When a step fails for good (after the jumps of ``options.jump``, if any),
+    :class:`ConvergenceError` reports the last converged step and λ, the residual norms of the last attempt
+    (``residuals``) and of every attempt (``attempts``), the cut-backs and jumps, and a ``suggestion``.
 
     ``history`` (restart): the StepResults of an earlier run to continue (from its step 0).  The run goes on
     from the last (its U and λ replace ``U0``), numbers its steps on from there and takes the secant
     predictor from the last two; ``n_steps`` and ``lam_end`` are those of the whole run (λ starts at the
-    history's first step), so the increments, and with them the answers, are the uninterrupted run's
-    (unless a cut-back was still being regrown or the last step was a jump when the history ended; with
+    history's first step) and the next increment is regrown from the history's last one, so the increments,
+    and with them the answers, are the uninterrupted run's (unless the last step was a jump; with
     ``tangent="mip"`` the restart begins from a fresh linearisation, so the answers agree to the Newton
     tolerance).
 
@@ -423,6 +430,8 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
     span = lam_end - lam0
     dl_max = span / n_steps
     dl, lam, cuts, crawling, attempts, jumps, n_jumps = dl_max, results[-1].lam, 0, 0, [], None, 0
+    if len(results) > 1:  # a restart regrows the last increment as the uninterrupted run does
+        dl = np.sign(span) * min(abs(results[-1].lam - results[-2].lam) * opt.growth, abs(dl_max))
     first = _first_try(opt, results[-1].iterations, results[-1].timings.get("retry", 0))
     while (lam_end - lam) * np.sign(span) > 1e-14 * abs(span):
         step = dl if abs(lam_end - lam) > abs(dl) * (1 + 1e-12) else lam_end - lam
@@ -446,7 +455,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
                 if cuts <= opt.max_cuts and abs(step) / 2 > 1e-9 * abs(dl_max):  # (else λ no longer moves)
                     dl = step / 2
                     continue
-                jumps = sorted({min(f * abs(dl_max), abs(lam_end - lam)) for f in opt.jump})
+                jumps = _jumps(opt, dl_max, lam_end - lam)
                 n_jumps = len(jumps)
             if jumps:
                 dl = np.sign(span) * jumps.pop(0)
@@ -477,7 +486,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
             callback(res)
         left = abs(lam_end - lam)
         if crawling >= opt.crawl and opt.jump and left > 1e-14 * abs(span):  # crawling towards a fold
-            jumps = sorted({min(f * abs(dl_max), left) for f in opt.jump})
+            jumps = _jumps(opt, dl_max, left)
             n_jumps, crawling = len(jumps), 0
             dl = np.sign(span) * jumps.pop(0)
             continue

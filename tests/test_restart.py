@@ -269,21 +269,21 @@ def test_restart_of_a_spatial_run_replays_the_rebased_frames():
 
 def test_restart_after_a_hard_step_starts_with_its_retry(tmp_path):
     """Undulated 15-seed network (generator and undulation seed 5, p = 3, h = 0.05), BIAX in nominal
-    increments of 1 % strain: the first step of a full increment that is hard (more than 10 iterations,
-    converged only by the line-search retry) makes the next step start with that retry
-    (``solvers._first_try``).  The checkpoint keeps the try; a run killed after the hard step and restarted
-    from its checkpoint on a fresh Problem takes the uninterrupted run's tries and repeats its next two steps
-    bit for bit."""
+    increments of 1 % strain: the first hard step (more than 10 iterations, converged only by the line-search
+    retry; near 11.6 % strain, after cut-backs) makes the next step start with that retry
+    (``solvers._first_try``).  The checkpoint keeps the try and the restart regrows the last increment; a run
+    killed after the hard step and restarted from its checkpoint on a fresh Problem takes the uninterrupted
+    run's increments (to round-off: the regrown increment comes from a difference of λ values) and tries, and
+    repeats its next two steps to 1e-10 of the displacements (the issue's restart tolerance)."""
     nm = build_model(voronoi_network(15, 5), radius=1e-3, degree=3, h=0.05,
                      undulation=Undulation(0.025, relative=True, seed=5))
     scene = box_scene(nm, "BIAX", 0.5).scene
     opt = NewtonOptions.for_networks()
 
     def hard_step(results):
-        """The first hard line-search-retry step of a full increment (its successor is then a restart's)."""
+        """The first hard line-search-retry step."""
         return next((r.step for r in results[1:] if r.iterations > 10
-                     and r.timings["criterion"].endswith("(line-search retry)")
-                     and r.lam - results[r.step - 1].lam == pytest.approx(0.02, rel=1e-9)), None)
+                     and r.timings["criterion"].endswith("(line-search retry)")), None)
 
     def run(pb, history=(), writer=None, stop=None):
         """Steps until ``stop`` (default: two steps after the hard one)."""
@@ -311,8 +311,8 @@ def test_restart_after_a_hard_step_starts_with_its_retry(tmp_path):
     assert history[-1].step == k and history[-1].timings["retry"] == full[k].timings["retry"] == 2
     again = run(pb2, history=history, stop=k + 2)
     assert [r.timings["criterion"] for r in again[k + 1:]] == [r.timings["criterion"] for r in full[k + 1:]]
-    assert [r.lam for r in again] == [r.lam for r in full]
-    assert np.array_equal(again[-1].U, full[-1].U)
+    assert np.allclose([r.lam for r in again], [r.lam for r in full], rtol=1e-13, atol=0)
+    assert np.abs(again[-1].U - full[-1].U).max() <= 1e-10 * np.abs(full[-1].U).max()
 
 
 def _shallow_truss(P, h=0.1, r=2e-3):
