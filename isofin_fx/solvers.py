@@ -119,7 +119,8 @@ class NewtonOptions:
             raise ValueError(f"unknown tangent {self.tangent!r}; use 'exact' or 'mip'")
         if self.rebase is not None and not (-1 < self.rebase <= 1):
             raise ValueError(f"rebase must be None or a cosine in (-1, 1], got {self.rebase}")
-        if not all(isinstance(f, numbers.Real) and 0 < f <= 10 for f in self.jump):
+        if not isinstance(self.jump, (tuple, list)) or not all(
+                isinstance(f, numbers.Real) and not isinstance(f, bool) and 0 < f <= 10 for f in self.jump):
             raise ValueError(f"jump must be a tuple of increments in (0, 10] (× the nominal one), got {self.jump!r}")
         if self.fallback is not None and not (0 < self.fallback < 1):
             raise ValueError(f"fallback must be None or lie in (0, 1), got {self.fallback}")
