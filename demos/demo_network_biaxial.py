@@ -38,7 +38,8 @@ instabilities ("fallback" steps, counted), the best iterate if its residual rati
 reference code's 5e-3; where a part of the network snaps through and no cut-back converges, the step
 "jumps" past the fold (``NewtonOptions.jump``; marked in ``converged_by``).  The junction arcs are ~1e10 times stiffer than the fibres' bending, so the
 residual cannot fall below ~1e-6 and fixed relative tolerances fail; ``tight``: ``solvers.NewtonOptions``
-with rtol = 1e-6, utol = 1e-9; ``paper``: the reference code's ratio tests.  ``--tangent``: ``mip``
+with rtol = 1e-6, utol = 1e-9; ``paper``: the reference code's ratio tests.  ``--line-search``: ``retry``
+(default, as ``for_networks``: a failed step is retried with an energy line search), ``always`` or ``off``.  ``--tangent``: ``mip``
 (default: the mixed-integration-point tangent, fewer iterations) or ``exact``.  Parts of the network that
 the grips do not hold (e.g. a cluster hanging from one face node: a mechanism that carries no load) are
 removed and listed.  Each CSV row also holds ``min_tangent_cos``, the largest turn of a tangent within the
@@ -90,7 +91,8 @@ parser.add_argument("--absolute", action="store_true", help="absolute (not chord
 parser.add_argument("--seed", type=int, default=1, help="undulation seed")
 parser.add_argument("--criterion", default="energy", choices=["energy", "tight", "paper"],
                     help="Newton convergence test (see the docstring)")
-parser.add_argument("--line-search", action="store_true", help="energy backtracking in Newton")
+parser.add_argument("--line-search", default="retry", choices=["retry", "always", "off"],
+                    help="energy backtracking in Newton: in a retry of a failed step (default), always, or off")
 parser.add_argument("--tangent", default="mip", choices=["mip", "exact"],
                     help="Newton tangent: mixed integration point (default) or the exact Hessian")
 parser.add_argument("--degree", type=int, default=5)
@@ -100,9 +102,10 @@ args = parser.parse_args()
 
 out = Path(args.out)
 cases = ["straight", "undulated", "generated"] if args.case == "all" else [args.case]
-options = (NewtonOptions.for_networks(line_search=args.line_search, tangent=args.tangent)
+line_search = {"retry": "retry", "always": True, "off": False}[args.line_search]
+options = (NewtonOptions.for_networks(line_search=line_search, tangent=args.tangent)
            if args.criterion == "energy" else
-           NewtonOptions(criterion=args.criterion, rtol=1e-6, utol=1e-9, line_search=args.line_search,
+           NewtonOptions(criterion=args.criterion, rtol=1e-6, utol=1e-9, line_search=line_search,
                          tangent=args.tangent))
 summaries, curves = {}, {}
 for case in cases:
