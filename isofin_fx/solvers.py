@@ -321,28 +321,32 @@ def _step(problem, guess, lam, opt, U_start, attempt, first=0):
     """Newton at λ from ``guess``, then the retries ``opt`` asks for: the exact tangent after a failure with
     the mixed-point one (its stresses can overshoot after a large first update), then the exact tangent with
     a line search (``line_search="retry"``).  ``first`` > 0 (:func:`solve`: the try that converged the last
-    hard step) is tried first without the fallback acceptance; if it does not converge, the others follow in
-    their order and then ``first`` again, as the last resort, with it.  ``attempt`` collects the residual
-    norms of the last try.
+    hard step) goes first; if it ends only by the fallback acceptance, the others follow in their order and its
+    fallback is taken only if they all fail.  ``attempt`` collects the residual norms of the last try.
     Returns (newton's tuple with its criterion labelled with the retry, index of the try) or raises the last
     FloatingPointError."""
     tries = _tries(opt)
     first = min(first, len(tries) - 1)
-    order = [first] + [k for k in range(len(tries)) if k != first] + ([first] if first else [])
+    order = [first] + [k for k in range(len(tries)) if k != first]
+    held = None  # the shortcut's fallback, the last resort
     for n, k in enumerate(order):
         if n or k:
             problem.reset_linearisation()
             attempt.clear()
         o, label = tries[k]
-        if n == 0 and first:  # a shortcut: it must converge by a criterion, else the usual order decides
-            o = replace(o, fallback=None)
         try:
             result = newton(problem, guess, lam, o, U_start, history=attempt)
         except FloatingPointError:
-            if n == len(order) - 1:
+            if n < len(order) - 1:
+                continue
+            if held is None:
                 raise
-            continue
+            attempt[:] = held[0][3]
+            return held
         result[4]["criterion"] += label
+        if n == 0 and first and result[4]["criterion"].startswith("fallback"):
+            held = ((*result[:3], list(result[3]), result[4]), k)
+            continue
         return result, k
 
 
