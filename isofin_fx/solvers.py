@@ -43,10 +43,13 @@ class NewtonOptions:
       after the first correction (iterating on only feeds noise into near-singular modes).
 
     Fallback (any criterion; ``fallback=None`` disables it): when ``max_iter`` iterations pass, or the
-    smallest residual has not halved for ``stall`` iterations, the iterate with the smallest
-    max|R_free| / ‖f_int‖₂ is accepted if that ratio is ≤ ``fallback`` (the reference code's 5e-3) and the
-    step is marked "fallback" in ``StepResult.timings["criterion"]`` instead of being cut back.  Such steps
-    happen at instabilities of networks (a fibre snapping through, a loop forming at a gripped end).
+    smallest residual has not halved for ``stall`` iterations (for ``fallback_stall`` iterations once an
+    iterate is acceptable), the iterate with the smallest max|R_free| / ‖f_int‖₂ is accepted if that ratio
+    is ≤ ``fallback`` (the reference code's 5e-3) and the step is marked "fallback" in
+    ``StepResult.timings["criterion"]`` instead of being cut back.  Such steps happen at instabilities of
+    networks (a fibre snapping through, a loop forming at a gripped end); there Newton often settles into a
+    2-cycle between a good iterate and one that strains a stiff junction along a near-mechanism, which no
+    further iteration leaves (``for_networks``: ``fallback_stall=10``).
 
     ``damping``: Levenberg–Marquardt safeguard — an update raising the total energy (beyond 1e-11 of it) is
     recomputed with the tangent's diagonal scaled by (1 + μ), μ = 1e-4, ×10 per rejection, ÷10 per
@@ -72,9 +75,10 @@ class NewtonOptions:
     converged, the next step starts with that retry: such steps come in runs), halving cut-back on failure (at most
     ``max_cuts`` in a row), growth by ``growth`` after success up to the nominal increment; the run stops
     (ConvergenceError) after ``crawl`` consecutive steps shorter than 1e-2 of the nominal one.
-    ``jump``: when a step has failed after every cut-back, or the steps crawl, the next step is tried from the
-    last converged state (no predictor) with these increments (× the nominal one, in turn) before the run
-    stops.  Under displacement
+    ``jump``: when a step has failed after every cut-back, or ``jump_after`` consecutive steps have crawled
+    (each shorter than 1e-2 of the nominal one), the next step is tried from the last converged state (no
+    predictor) with these increments (× the nominal one, in turn); if all fail, a failed step stops the run
+    and a crawl goes on where it was (until ``crawl``).  Under displacement
     control a part of a network can snap through: the load path has a fold just ahead, no step short of it
     converges, but one beyond it lands on the branch the structure snaps to (the quasi-static response
     jumps, as in experiments).  Such steps are marked " (jump)" in ``timings["criterion"]``.
@@ -88,10 +92,12 @@ class NewtonOptions:
     noise_hits: int = 1
     fallback: float = None
     stall: int = 30
+    fallback_stall: int = None
     max_iter: int = 30
     max_cuts: int = 8
     growth: float = 2.0
     crawl: int = 25
+    jump_after: int = 25
     predictor: bool = True  # secant extrapolation from the last two converged steps
     divergence: float = 1e8  # residual growth over the first iteration's that counts as divergence
     line_search: object = False  # False, True or "retry"
@@ -107,7 +113,7 @@ class NewtonOptions:
             v = getattr(self, name)
             if not (0 < v < 1):
                 raise ValueError(f"{name} must lie in (0, 1), got {v}")
-        for name in ("max_iter", "max_cuts", "stall", "crawl", "noise_hits"):
+        for name in ("max_iter", "max_cuts", "stall", "crawl", "jump_after", "noise_hits"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < (0 if name == "max_cuts" else 1):
                 raise ValueError(f"{name} must be an integer >= {0 if name == 'max_cuts' else 1}, got {v!r}")
@@ -122,6 +128,9 @@ class NewtonOptions:
         if not isinstance(self.jump, (tuple, list)) or not all(
                 isinstance(f, numbers.Real) and not isinstance(f, bool) and 0 < f <= 10 for f in self.jump):
             raise ValueError(f"jump must be a tuple of increments in (0, 10] (× the nominal one), got {self.jump!r}")
+        if self.fallback_stall is not None and (isinstance(self.fallback_stall, bool) or not isinstance(
+                self.fallback_stall, numbers.Integral) or self.fallback_stall < 1):
+            raise ValueError(f"fallback_stall must be None or an integer >= 1, got {self.fallback_stall!r}")
         if self.fallback is not None and not (0 < self.fallback < 1):
             raise ValueError(f"fallback must be None or lie in (0, 1), got {self.fallback}")
 
@@ -129,10 +138,11 @@ class NewtonOptions:
     def for_networks(cls, **kw):
         """Production settings for fibre networks: energy criterion, fallback at the reference code's
         5e-3 residual ratio, 10 cut-backs, mixed-integration-point tangent, a line-search retry of failed
-        steps, jumps of ¼, ½, 1 and 2 nominal increments past a snap-through.  Verification:
+        steps, jumps of ¼, ½, 1 and 2 nominal increments past a snap-through (after every cut-back or after 5
+        crawling steps: each crawling step of a large network is a ~30-iteration fallback).  Verification:
         ``for_networks(etol=1e-14, noise_hits=2, fallback=None)``."""
         return cls(**{**dict(criterion="energy", fallback=5e-3, max_cuts=10, tangent="mip", line_search="retry",
-                             jump=(0.25, 0.5, 1.0, 2.0)), **kw})
+                             jump=(0.25, 0.5, 1.0, 2.0), jump_after=5, fallback_stall=10), **kw})
 
 
 @dataclass
@@ -292,7 +302,9 @@ def newton(problem, U0, lam, opt, U_prev=None, history=None):
                 return done(U, out, it, "noise")
         elif _converged(problem, out, du, U, U_prev, lam, it, opt):
             return done(U, out, it, opt.criterion)
-        if it == opt.max_iter or it - last_gain >= opt.stall:
+        if it == opt.max_iter or it - last_gain >= opt.stall or (
+                opt.fallback_stall is not None and opt.fallback is not None
+                and it - last_gain >= opt.fallback_stall and best[0] <= opt.fallback):
             break
         if it >= 2 and rn > (_MIP_DIVERGENCE if mip else opt.divergence) * max(hist[0], 1e-300):
             raise FloatingPointError(f"residual grew from {hist[0]:.3e} to {rn:.3e}")
@@ -435,6 +447,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
     span = lam_end - lam0
     dl_max = span / n_steps
     dl, lam, cuts, crawling, attempts, jumps, n_jumps = dl_max, results[-1].lam, 0, 0, [], None, 0
+    resume = None  # the crawl's increment while jumps past it are tried
     if len(results) > 1:  # a restart regrows the last increment as the uninterrupted run does
         dl = np.sign(span) * min(abs(results[-1].lam - results[-2].lam) * opt.growth, abs(dl_max))
     first = _first_try(opt, results[-1].iterations, results[-1].timings.get("retry", 0))
@@ -465,6 +478,9 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
             if jumps:
                 dl = np.sign(span) * jumps.pop(0)
                 continue
+            if resume is not None:  # no jump passed the crawl: crawl on
+                dl, jumps, resume, attempts = resume, None, None, []
+                continue
             report = dict(last_converged_lambda=lam, last_converged_step=results[-1].step,
                           attempted_lambda=lam + step, error=str(err), cut_backs=max(cuts - 1, 0),
                           jumps=n_jumps, residuals=attempt, attempts=attempts,
@@ -480,7 +496,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
             tim["criterion"] += " (jump)"
         crawling = crawling + 1 if abs(step) < 1e-2 * abs(dl_max) else 0
         prev = results[-1] if jumps is None else None  # no secant across a jump
-        jumps = None
+        jumps = resume = None
         first = _first_try(opt, its, k)
         tim["tangent_reversal"] = problem.tangent_reversal(Un)
         tim["rebased"] = problem.update_frames(Un, opt.rebase, tim["tangent_reversal"])
@@ -490,9 +506,10 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
         if callback:
             callback(res)
         left = abs(lam_end - lam)
-        if crawling >= opt.crawl and opt.jump and left > 1e-14 * abs(span):  # crawling towards a fold
-            jumps = _jumps(opt, dl_max, left)
-            n_jumps, crawling = len(jumps), 0
+        dl = np.sign(span) * min(abs(step) * opt.growth, abs(dl_max))
+        if crawling == opt.jump_after and opt.jump and left > 1e-14 * abs(span):  # crawling towards a fold
+            jumps, resume = _jumps(opt, dl_max, left), dl
+            n_jumps = len(jumps)
             dl = np.sign(span) * jumps.pop(0)
             continue
         if crawling >= opt.crawl:
@@ -501,7 +518,6 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
                                                              last_converged_step=res.step,
                                                              suggestion="the path may pass an instability: try "
                                                                         "arc-length control or damping"))
-        dl = np.sign(span) * min(abs(step) * opt.growth, abs(dl_max))
     return results
 
 

@@ -354,7 +354,7 @@ def test_failed_step_tries_the_jumps_before_it_stops():
 def test_a_crawl_to_a_snap_through_ends_in_a_jump_to_the_snapped_branch():
     """The truss above with ``crawl=3`` (the run stops after 3 consecutive steps below 1 % of the nominal
     increment): with at most 14 iterations the steps crawl to the limit point λ* = 0.458 and the run stops
-    ("stuck") — unless ``jump`` is given: then the next step goes from the last converged state by 1/4
+    ("stuck") — unless ``jump`` is given (``jump_after=3``): then the next step goes from the last converged state by 1/4
     nominal increment to λ* + 0.05, lands on the snapped (inverted) branch and the run ends at λ = 2 in the
     state the default run (30 iterations, which snaps through in one step from 0.4 to 0.6) reaches there,
     independently: to 1e-9 of the crown's displacement (measured 2e-12)."""
@@ -364,9 +364,30 @@ def test_a_crawl_to_a_snap_through_ends_in_a_jump_to_the_snapped_branch():
     with pytest.raises(ConvergenceError, match="stuck at lambda=0.458"):
         solve(Problem(scene), n_steps=10, lam_end=2.0, options=NewtonOptions(max_iter=14, crawl=3))
     res = solve(Problem(scene), n_steps=10, lam_end=2.0,
-                options=NewtonOptions(max_iter=14, crawl=3, jump=(0.25, 0.5, 1.0, 2.0)))
+                options=NewtonOptions(max_iter=14, crawl=3, jump_after=3, jump=(0.25, 0.5, 1.0, 2.0)))
     jumps = [r for r in res if r.timings.get("criterion", "").endswith("(jump)")]
     assert len(jumps) == 1 and jumps[0].lam - res[jumps[0].step - 1].lam == pytest.approx(0.05, rel=1e-12)
     assert ref[-1].U[crown, 1] < -2 * 0.1  # the reference is on the inverted branch (crown below −h)
     assert res[-1].lam == ref[-1].lam == pytest.approx(2.0, rel=1e-14)
     assert np.abs(res[-1].U - ref[-1].U).max() <= 1e-9 * abs(ref[-1].U[crown, 1])
+
+
+def test_a_crawl_goes_on_when_no_jump_passes_it():
+    """The truss's crawl with ``jump_after=3`` and one jump that cannot converge in 14 iterations (10 nominal
+    increments, capped at the rest of the run, λ 0.458 → 2): after the third crawling step the jump is tried
+    and fails; the crawl then goes on from where it was with its own increment (more converged steps, each
+    below 1 % of the nominal increment, up to the limit point), and only when a step there fails after its
+    cut-backs is the jump tried again and the run stops, reporting that one jump."""
+    seen = []
+    with pytest.raises(ConvergenceError) as err:
+        solve(Problem(_shallow_truss(0.01)), n_steps=10, lam_end=2.0, callback=seen.append,
+              options=NewtonOptions(max_iter=14, jump_after=3, jump=(10.0,)))
+    lam = np.array([r.lam for r in seen])
+    crawl = np.flatnonzero(np.diff(lam) < 1e-2 * 0.2)  # indices of the steps before each crawling step
+    first = crawl[2] + 1  # the third crawling step: where the jump was tried
+    assert np.all(np.diff(crawl[:3]) == 1)
+    assert len(seen) > first + 1 and np.all(np.diff(lam[first:]) < 1e-2 * 0.2)  # the crawl went on
+    rep = err.value.report
+    assert rep["jumps"] == 1 and rep["last_converged_lambda"] == lam[-1] == pytest.approx(0.458, abs=1e-3)
+    assert rep["attempts"][-1]["attempted_lambda"] == pytest.approx(2.0, rel=1e-14)
+    assert not any(r.timings["criterion"].endswith("(jump)") for r in seen[1:])
