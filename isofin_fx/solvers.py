@@ -75,10 +75,11 @@ class NewtonOptions:
     converged, the next step starts with that retry: such steps come in runs), halving cut-back on failure (at most
     ``max_cuts`` in a row), growth by ``growth`` after success up to the nominal increment; the run stops
     (ConvergenceError) after ``crawl`` consecutive steps shorter than 1e-2 of the nominal one.
-    ``jump``: when a step has failed after every cut-back, or ``jump_after`` consecutive steps have crawled
-    (each shorter than 1e-2 of the nominal one), the next step is tried from the last converged state (no
-    predictor) with these increments (× the nominal one, in turn); if all fail, a failed step stops the run
-    and a crawl goes on where it was (until ``crawl``).  Under displacement
+    ``jump``: when a step has failed after ``jump_cuts`` cut-backs (default: after every cut-back), or
+    ``jump_after`` consecutive steps have crawled (each shorter than 1e-2 of the nominal one), the next step
+    is tried from the last converged state (no predictor) with these increments (× the nominal one, in
+    turn); if all fail, the cut-backs or the crawl go on where they were (a step that fails after every
+    cut-back stops the run; the jumps are tried once per converged state).  Under displacement
     control a part of a network can snap through: the load path has a fold just ahead, no step short of it
     converges, but one beyond it lands on the branch the structure snaps to (the quasi-static response
     jumps, as in experiments).  Such steps are marked " (jump)" in ``timings["criterion"]``.
@@ -98,6 +99,7 @@ class NewtonOptions:
     growth: float = 2.0
     crawl: int = 25
     jump_after: int = 25
+    jump_cuts: int = None
     predictor: bool = True  # secant extrapolation from the last two converged steps
     divergence: float = 1e8  # residual growth over the first iteration's that counts as divergence
     line_search: object = False  # False, True or "retry"
@@ -128,9 +130,10 @@ class NewtonOptions:
         if not isinstance(self.jump, (tuple, list)) or not all(
                 isinstance(f, numbers.Real) and not isinstance(f, bool) and 0 < f <= 10 for f in self.jump):
             raise ValueError(f"jump must be a tuple of increments in (0, 10] (× the nominal one), got {self.jump!r}")
-        if self.fallback_stall is not None and (isinstance(self.fallback_stall, bool) or not isinstance(
-                self.fallback_stall, numbers.Integral) or self.fallback_stall < 1):
-            raise ValueError(f"fallback_stall must be None or an integer >= 1, got {self.fallback_stall!r}")
+        for name in ("fallback_stall", "jump_cuts"):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1):
+                raise ValueError(f"{name} must be None or an integer >= 1, got {v!r}")
         if self.fallback is not None and not (0 < self.fallback < 1):
             raise ValueError(f"fallback must be None or lie in (0, 1), got {self.fallback}")
 
@@ -138,11 +141,12 @@ class NewtonOptions:
     def for_networks(cls, **kw):
         """Production settings for fibre networks: energy criterion, fallback at the reference code's
         5e-3 residual ratio, 10 cut-backs, mixed-integration-point tangent, a line-search retry of failed
-        steps, jumps of ¼, ½, 1 and 2 nominal increments past a snap-through (after every cut-back or after 5
-        crawling steps: each crawling step of a large network is a ~30-iteration fallback).  Verification:
+        steps, jumps of ¼, ½, 1 and 2 nominal increments past a snap-through (after 4 cut-backs or 5 crawling
+        steps: each failed attempt at a large network costs minutes), a try that cycles with an acceptable
+        iterate at hand ends after 10 iterations without gain.  Verification:
         ``for_networks(etol=1e-14, noise_hits=2, fallback=None)``."""
         return cls(**{**dict(criterion="energy", fallback=5e-3, max_cuts=10, tangent="mip", line_search="retry",
-                             jump=(0.25, 0.5, 1.0, 2.0), jump_after=5, fallback_stall=10), **kw})
+                             jump=(0.25, 0.5, 1.0, 2.0), jump_after=5, jump_cuts=4, fallback_stall=10), **kw})
 
 
 @dataclass
@@ -447,7 +451,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
     span = lam_end - lam0
     dl_max = span / n_steps
     dl, lam, cuts, crawling, attempts, jumps, n_jumps = dl_max, results[-1].lam, 0, 0, [], None, 0
-    resume = None  # the crawl's increment while jumps past it are tried
+    resume = tried = None  # the increment to go on with if no jump passes; the λ the jumps were tried from
     if len(results) > 1:  # a restart regrows the last increment as the uninterrupted run does
         dl = np.sign(span) * min(abs(results[-1].lam - results[-2].lam) * opt.growth, abs(dl_max))
     first = _first_try(opt, results[-1].iterations, results[-1].timings.get("retry", 0))
@@ -470,16 +474,17 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
             attempts.append(dict(attempted_lambda=lam + step, error=str(err), residuals=attempt))
             if jumps is None:
                 cuts += 1
-                if cuts <= opt.max_cuts and abs(step) / 2 > 1e-9 * abs(dl_max):  # (else λ no longer moves)
+                cut = cuts <= opt.max_cuts and abs(step) / 2 > 1e-9 * abs(dl_max)  # (else λ no longer moves)
+                if cut and (cuts != opt.jump_cuts or not opt.jump or tried == lam):
                     dl = step / 2
                     continue
-                jumps = _jumps(opt, dl_max, lam_end - lam)
-                n_jumps = len(jumps)
+                jumps = _jumps(opt, dl_max, lam_end - lam) if tried != lam else []
+                n_jumps, tried, resume = (len(jumps) or n_jumps), lam, (step / 2 if cut else None)
             if jumps:
                 dl = np.sign(span) * jumps.pop(0)
                 continue
-            if resume is not None:  # no jump passed the crawl: crawl on
-                dl, jumps, resume, attempts = resume, None, None, []
+            if resume is not None:  # no jump passed: cut back or crawl on
+                dl, jumps, resume = resume, None, None
                 continue
             report = dict(last_converged_lambda=lam, last_converged_step=results[-1].step,
                           attempted_lambda=lam + step, error=str(err), cut_backs=max(cuts - 1, 0),
@@ -490,7 +495,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
                                    + (f" and {n_jumps} jumps" if n_jumps else "") + f": {err}",
                                    report) from err
         lam += step
-        cuts, attempts = 0, []
+        cuts, attempts, n_jumps = 0, [], 0
         tim["retry"] = k
         if jumps is not None:
             tim["criterion"] += " (jump)"
@@ -508,7 +513,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
         left = abs(lam_end - lam)
         dl = np.sign(span) * min(abs(step) * opt.growth, abs(dl_max))
         if crawling == opt.jump_after and opt.jump and left > 1e-14 * abs(span):  # crawling towards a fold
-            jumps, resume = _jumps(opt, dl_max, left), dl
+            jumps, resume, tried = _jumps(opt, dl_max, left), dl, lam
             n_jumps = len(jumps)
             dl = np.sign(span) * jumps.pop(0)
             continue

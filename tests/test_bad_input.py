@@ -94,6 +94,9 @@ CASES = {
     "Newton jump increment <= 0": (lambda: NewtonOptions(jump=(0.25, 0.0)), "jump must be a tuple of increments"),
     "Newton jump not a tuple": (lambda: NewtonOptions(jump=0.5), "jump must be a tuple of increments"),
     "Newton jump_after < 1": (lambda: NewtonOptions(jump_after=0), "jump_after must be an integer >= 1"),
+    "Newton fallback_stall not an integer": (lambda: NewtonOptions(fallback_stall=2.5),
+                                             "fallback_stall must be None or an integer >= 1"),
+    "Newton jump_cuts < 1": (lambda: NewtonOptions(jump_cuts=0), "jump_cuts must be None or an integer >= 1"),
     "arc length ds <= 0": (lambda: arc_length(_clamped(), ds=0.0, n_steps=5), "ds > 0"),
     "checkpoint state shape": (lambda: io.Checkpoint(_tmpdir()).write(0, 0.0, np.zeros((3, 3))), r"\(n_nodes, 4\)"),
 }

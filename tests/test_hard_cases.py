@@ -1,5 +1,7 @@
 """Hard single-beam cases with default solver settings: large load steps, limit points, very slender beams,
 and exact scale invariance.  Each test checks convergence, finiteness and a physical balance."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.integrate import quad
@@ -163,3 +165,25 @@ def test_scale_invariance_length(factor):
         _tip_force_cantilever(factor, 1e-2 * factor, 1e6, 3.0)
     assert tb[-1].U[nb, :3] / factor == pytest.approx(ta[-1].U[na, :3], rel=1e-10)
     assert tb[-1].energy.sum() / factor**3 == pytest.approx(ta[-1].energy.sum(), rel=1e-10)
+
+
+def test_fallback_stall_ends_a_try_that_no_longer_gains():
+    """The 45° bend in one load step with an unreachable tolerance (rtol = 1e-30, utol = 0): Newton reaches
+    the round-off floor at iteration 15 (residual 2e-8 from 6e2) and then wanders in the noise.  With
+    ``fallback_stall=3`` the try stops 3 iterations after the smallest residual and accepts that iterate
+    ("fallback"), which is the equilibrium of the default one-step solve to 1e-10; without, it iterates to
+    ``max_iter`` = 40; with ``fallback=None`` there is nothing to accept and it fails after max_iter."""
+    from isofin_fx.solvers import newton
+
+    scene = B.bend45_scene()
+    ref = solve(Problem(scene), n_steps=1)[-1].U
+    opt = NewtonOptions(rtol=1e-30, utol=0.0, fallback=5e-3, max_iter=40)
+    for stall, expected in ((3, None), (None, 40)):
+        pb = Problem(scene)
+        U, out, its, hist, t = newton(pb, np.zeros((pb.n_nodes, 4)), 1.0, replace(opt, fallback_stall=stall))
+        assert t["criterion"] == "fallback"
+        assert its == (int(np.argmin(hist[:its + 1])) + 3 if expected is None else expected)
+        assert np.abs(U - ref).max() <= 1e-10 * np.abs(ref).max()
+    with pytest.raises(FloatingPointError, match="no convergence in 40 iterations"):
+        pb = Problem(scene)
+        newton(pb, np.zeros((pb.n_nodes, 4)), 1.0, replace(opt, fallback=None, fallback_stall=3))

@@ -391,3 +391,25 @@ def test_a_crawl_goes_on_when_no_jump_passes_it():
     assert rep["jumps"] == 1 and rep["last_converged_lambda"] == lam[-1] == pytest.approx(0.458, abs=1e-3)
     assert rep["attempts"][-1]["attempted_lambda"] == pytest.approx(2.0, rel=1e-14)
     assert not any(r.timings["criterion"].endswith("(jump)") for r in seen[1:])
+
+
+def test_jumps_after_some_cut_backs_and_the_cut_backs_go_on_if_they_fail():
+    """The truss with ``jump_cuts=2`` and a single ¼-increment jump: the step 0.4 → 0.6 fails, and so does
+    its first cut-back (→ 0.5); the jump from 0.4 (→ 0.45) converges.  From 0.45 the same happens, but the
+    jump (→ 0.5, beyond the limit point 0.458 and not onto the snapped branch within 14 iterations) fails, so
+    the cut-backs go on (0.5, 0.475, 0.4625 fail; 0.45625 = 0.45 + 0.2/32 converges) and the steps creep to
+    the limit point, where the jump from there lands on the inverted branch.  The run ends at λ = 2 in the
+    state of the independent default run (1e-9 of the crown's displacement)."""
+    scene = _shallow_truss(0.01)
+    crown = int(scene.model.patches[0].nodes[-1])
+    ref = solve(Problem(scene), n_steps=10, lam_end=2.0)
+    res = solve(Problem(scene), n_steps=10, lam_end=2.0,
+                options=NewtonOptions(max_iter=14, jump_cuts=2, jump=(0.25,)))
+    lam = np.array([r.lam for r in res])
+    jumped = [r.step for r in res[1:] if r.timings["criterion"].endswith("(jump)")]
+    assert lam[jumped[0]] == pytest.approx(0.45, rel=1e-12) and lam[jumped[0] - 1] == pytest.approx(0.4, rel=1e-12)
+    assert lam[jumped[0] + 1] - lam[jumped[0]] == pytest.approx(0.2 / 32, rel=1e-9)  # a cut-back, not a jump
+    assert len(jumped) == 2 and lam[jumped[1]] - lam[jumped[1] - 1] == pytest.approx(0.05, rel=1e-12)
+    assert lam[jumped[1] - 1] == pytest.approx(0.458, abs=1e-3)
+    assert res[-1].lam == ref[-1].lam == pytest.approx(2.0, rel=1e-14)
+    assert np.abs(res[-1].U - ref[-1].U).max() <= 1e-9 * abs(ref[-1].U[crown, 1])
