@@ -9,7 +9,7 @@ boxes lose fewer fibres at their faces, so the count comes out up to ~1.3× N_FI
 count and DOFs).  BIAX to
 STRAIN (default 1 %) in N_STEPS (default 2) with the production Newton settings (NewtonOptions.for_networks).
 Rank 0 writes a JSON dict (times in seconds, memory in MB: peak RSS per rank); the step table goes to
-OUT/biaxial.csv (OUT = OUT.json without its suffix) as the run goes.
+OUT/biaxial.csv (OUT = OUT.json without its suffix) and a progress line per step to stdout as the run goes.
 """
 import sys
 import time
@@ -33,7 +33,7 @@ def main(out, n_fibres, n_steps=2, strain=0.01):
     t0 = time.perf_counter()
     nm = build_model(net)
     t_model = time.perf_counter() - t0
-    run = run_box_test(nm, "BIAX", strain, n_steps, progress=False, xdmf=False,
+    run = run_box_test(nm, "BIAX", strain, n_steps, progress=True, xdmf=False,
                        out_dir=Path(out).with_suffix(""), name="biaxial")
     s = run.summary
     rss = comm.gather(s["peak_rss_mb"], root=0)
