@@ -459,13 +459,11 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
         step = dl if abs(lam_end - lam) > abs(dl) * (1 + 1e-12) else lam_end - lam
         t0 = time.perf_counter()
         U_start = results[-1].U
-        guess = U_start
-        if opt.predictor and prev is not None:
+        guess = U_start  # (a jump past an instability starts from the last converged state)
+        if opt.predictor and prev is not None and jumps is None:
             guess = U_start + (step / (results[-1].lam - prev.lam)) * (U_start - prev.U)
             if opt.tangent == "exact":  # the mixed-point tangent continues best from the plain secant
                 guess = _safeguarded(problem, guess, U_start, lam + step)
-        if jumps is not None:  # past an instability: from the last converged state
-            guess = U_start
         attempt = []
         try:
             (Un, out, its, hist, tim), k = _step(problem, guess, lam + step, opt, U_start, attempt, first)
