@@ -53,12 +53,15 @@ the reactions carried by fibres bridging two gripped faces, fibre energies by te
 over the fibres outside bridging paths —, Newton iterations, times), ``biaxial.xdmf`` (deformed centre lines per step, point fields displacement and
 twist, cell fields role, fibre and energy densities), ``stress_strain.png`` (σ/E against strain, log
 scale), ``energy_fractions.png`` (membrane, bending and torsion fractions of the fibre energy, paper
-Fig. 9B–C), ``deformed.png`` (the network at the last step coloured by |u|), ``summary.json``.  In
+Fig. 9B–C), ``deformed.png`` (the network at the last step coloured by |u|), ``summary.json``, and
+``biaxial.checkpoint/`` (the state of every converged step, written before its CSV row).  In
 ``--out``: ``summary.json`` of all cases with the softening σ_undulated/σ_straight, and
 ``stress_strain_all.png``.
 
 Run it with ``python demos/demo_network_biaxial.py --out /tmp/biaxial`` (``--case straight --steps 10
---max-strain 0.05`` for a quick look).
+--max-strain 0.05`` for a quick look).  ``--restart`` continues each case from its checkpoint in ``--out``
+(an interrupted run, or one stopped by a failed step, with other Newton settings); cases without one start
+afresh.
 """
 import argparse
 import json
@@ -98,6 +101,7 @@ parser.add_argument("--tangent", default="mip", choices=["mip", "exact"],
 parser.add_argument("--degree", type=int, default=5)
 parser.add_argument("--h", type=float, default=0.025, help="fibre element size")
 parser.add_argument("--xdmf-every", type=int, default=1, help="write every k-th step to XDMF")
+parser.add_argument("--restart", action="store_true", help="continue each case from its checkpoint in --out")
 args = parser.parse_args()
 
 out = Path(args.out)
@@ -120,7 +124,8 @@ for case in cases:
           f"{nm.counts['junctions_by_valence']}, {nm.counts['arcs']} arcs ({nm.counts['skipped_arcs']} skipped "
           f"below 10°), {nm.counts['strips']} strips, δ = {nm.delta:.3e}, built in {t_build:.1f} s")
     run = run_box_test(nm, "BIAX", args.max_strain, args.steps, out / case, name="biaxial", options=options,
-                       xdmf_every=args.xdmf_every)
+                       xdmf_every=args.xdmf_every,
+                       restart=args.restart and (out / case / "biaxial.checkpoint" / "run.json").exists())
     s = dict(run.summary, case=case, network=str(path), build_time=t_build, radius_choice=args.radius,
              radius_from_phi=radius_from_volume_fraction(net, args.phi), criterion=args.criterion)
     strain = run.column("strain")

@@ -41,6 +41,8 @@ the grip, not a re-solve without them; ``NetworkModel.rebuild(exclude_fibres=...
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import numbers
 import resource
@@ -52,11 +54,12 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
-from .io import Sampler, StepTable, XDMFSeries, write_json
+from .io import Checkpoint, Sampler, StepTable, XDMFSeries, write_json
 from .junctions import NetworkModel
 from .model import ROLES
 from .network import FACE_TOL
 from .problem import Problem
+from .report import restart, write_step
 from .scene import Scene
 from .solvers import ConvergenceError, NewtonOptions, solve
 
@@ -483,18 +486,38 @@ def _peak_rss_mb():
     return kb / 1024.0 if sys.platform != "darwin" else kb / 2**20
 
 
+def _run_identity(bl, problem):
+    """What a checkpoint of a box run must match to be continued: the load, the DOF layout and a hash of the
+    model's nodes (reference positions and twist directions) and of the node numbers of its patches."""
+    model = bl.nm.model
+    digest = hashlib.sha256(np.ascontiguousarray(model.X, dtype=float).tobytes())
+    digest.update(np.ascontiguousarray(model.directions, dtype=float).tobytes())
+    for pt in model.patches:
+        digest.update(np.ascontiguousarray(pt.nodes, dtype=np.int64).tobytes())
+    return dict(mode=bl.mode, max_strain=float(bl.max_strain), grip=bl.grip, effects=str(problem.effects),
+                n_nodes=int(problem.n_nodes), n_dofs=int(problem.n_dofs), model_sha256=digest.hexdigest())
+
+
 def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, name="run", options=None,
                  progress=True, xdmf=True, xdmf_every=1, energy_density=True, effects=None, stream=None,
-                 unsupported="drop", grip="pin", comm=None):
+                 unsupported="drop", grip="pin", comm=None, restart=False):
     """Run a box test on ``nm`` and write its results (on ``comm``, default MPI.COMM_WORLD).
 
     Load stepping (``n_steps`` nominal increments to ``max_strain``) by ``solvers.solve`` with
     ``options`` (default ``NewtonOptions.for_networks()``).  Each converged step is appended to ``out_dir/name.csv`` (one flushed row per
-    step, columns :func:`step_columns`) and, if ``xdmf``, every ``xdmf_every``-th step (and the last) to
+    step, columns :func:`step_columns`), its state to the checkpoint ``out_dir/name.checkpoint/`` (written
+    first: :func:`isofin_fx.report.write_step`, one fsynced file per step, ~16 bytes × n_dofs) and, if ``xdmf``,
+    every ``xdmf_every``-th step (and the last) to
     the XDMF series ``out_dir/name.xdmf`` (every patch sampled at 8 segments per element; point fields
     displacement (3) and twist; cell fields role (0 beam, 1 fibre, 2 arc, 3 strip), fibre id, and the
     energy densities per reference length by term if ``energy_density``); a progress line per step goes to
     ``stream`` (stdout) when ``progress``.  With ``out_dir=None`` nothing is written.
+
+    ``restart=True`` continues the run whose checkpoint is in ``out_dir`` (killed, stopped by a failed step, or
+    finished) with the same network, load and ``n_steps``, and ``options`` that may differ (e.g. to pass a
+    step that stopped it): its steps are read back and written again to the CSV and XDMF, and the run goes on
+    from the last (:func:`isofin_fx.solvers.solve` with ``history``); ValueError if the checkpoint belongs to
+    another network, load or DOF layout (``out_dir/name.checkpoint/run.json``).
 
     Returns a :class:`BoxRun`; a step that fails after every cut-back ends the run early (its report is
     in ``BoxRun.error`` and in the summary), every finished step is kept.
@@ -514,9 +537,20 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
     progress = progress and root
     cols = step_columns(bl)
     rows = []
-    table = series = sampler = None
+    table = series = sampler = checkpoint = None
+    history = []
+    if restart and out_dir is None:
+        raise ValueError("restart=True needs the out_dir of the run to continue")
     if out_dir is not None:
         out_dir = Path(out_dir)
+        cpath = out_dir / f"{name}.checkpoint"
+        identity = _run_identity(bl, problem)
+        if restart:
+            history = _restart_box_run(cpath, identity, problem)
+            problem.comm.barrier()  # every rank has read the steps before rank 0 drops any later ones
+        if root:
+            checkpoint = Checkpoint(cpath, first_step=history[-1].step if history else 0)
+            write_json(cpath / "run.json", identity)
         table = StepTable(out_dir / f"{name}.csv", cols) if root else None
         if xdmf:
             sampler = Sampler(nm.model)
@@ -548,7 +582,11 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
 
     kept = []
 
-    def callback(res):
+    def callback(res, replay=False):
+        if checkpoint is not None and not replay:  # the state first: CSV and XDMF never hold a step it has not
+            t = time.perf_counter()
+            write_step(checkpoint, res, problem)
+            t_write[0] += time.perf_counter() - t
         row = step_row(bl, problem, res)
         rows.append(row)
         kept.append(res)
@@ -565,9 +603,12 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
                   f"mem/ben/tor {row['frac_membrane']:.3f}/{row['frac_bending']:.3f}/{row['frac_torsion']:.3f}"
                   f"  its {res.iterations:2d}  {res.seconds:6.2f}s", file=stream, flush=True)
 
+    for res in history:
+        callback(res, replay=True)
     error = None
     try:
-        solve(problem, n_steps=n_steps, options=options or NewtonOptions.for_networks(), callback=callback)
+        solve(problem, n_steps=n_steps, options=options or NewtonOptions.for_networks(), callback=callback,
+              history=history)
     except ConvergenceError as err:
         error = dict(err.report)
         if progress:
@@ -583,6 +624,20 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
     if out_dir is not None and root:
         write_json(Path(out_dir) / f"{name}_summary.json", summary)
     return BoxRun(rows, cols, summary, bl, problem, kept, error)
+
+
+def _restart_box_run(path, identity, problem):
+    """The StepResults of the box run checkpointed in ``path`` (:func:`isofin_fx.report.restart`), after
+    checking that it is the run described by ``identity`` (:func:`_run_identity`)."""
+    try:
+        saved = json.loads((Path(path) / "run.json").read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"no box-run checkpoint to restart from in {str(path)!r} (no run.json)") from None
+    differ = [f"{k} {saved.get(k)!r} (checkpoint) vs {v!r} (this run)" for k, v in identity.items()
+              if saved.get(k) != v]
+    if differ:
+        raise ValueError(f"checkpoint {str(path)!r} belongs to another run: " + "; ".join(differ))
+    return restart(path, problem)
 
 
 def _interp(strain, y, at):

@@ -1,5 +1,5 @@
-"""Output shared by the beam demos: the steps of a run (XDMF, CSV, checkpoint), a picture of deformed beams,
-CSV tables and a printed comparison of computed against reference values.
+"""Output shared by the beam demos: the steps of a run (XDMF, CSV, checkpoint; the checkpoint also for box
+runs), a picture of deformed beams, CSV tables and a printed comparison of computed against reference values.
 
 Every function takes plain results (:class:`~isofin_fx.solvers.StepResult` lists, models, numbers), so a
 demo reads as: run a benchmark, then hand its results to these writers.  :class:`RunWriter` writes a run
@@ -67,10 +67,7 @@ class RunWriter:
 
     def _write(self, r, checkpoint):
         if checkpoint:  # the state first: the CSV and XDMF never hold a step the checkpoint has not
-            self._checkpoint.write(r.step, r.lam, r.U, moment_angles=np.array(
-                [np.nan if m.angle is None else m.angle for m in self.problem.scene.moments]),
-                retry=np.int64(r.timings.get("retry", 0)),
-                **{k: np.asarray(getattr(r, k), dtype=float) for k in _CHECKPOINT_FIELDS})
+            write_step(self._checkpoint, r, self.problem)
         self._xdmf.write(float(r.lam), point_fields={"displacement": self._smp.displacement(r.U),
                                                      "twist": self._smp.twist(r.U)},
                          cell_fields={"patch": self._smp.patch.astype(float)})
@@ -80,6 +77,29 @@ class RunWriter:
         if self._table is None:
             self._table = StepTable(self.directory / f"{self.name}.csv", list(row))
         self._table.append(row)
+
+
+def write_step(checkpoint, result, problem):
+    """Store the converged StepResult ``result`` of a run of ``problem`` in ``checkpoint`` (an
+    :class:`~isofin_fx.io.Checkpoint`): U, λ, step, the fields :func:`restart` needs to rebuild it, the
+    end moments' angles, and of ``timings`` the try that converged it (``retry``), the test that ended it
+    (``criterion``) and the seconds in kernels + assembly and in solves.  Returns the file's path."""
+    tim = result.timings
+    return checkpoint.write(
+        result.step, result.lam, result.U,
+        moment_angles=np.array([np.nan if m.angle is None else m.angle for m in problem.scene.moments]),
+        retry=np.int64(tim.get("retry", 0)), criterion=np.str_(tim.get("criterion", "")),
+        t_kernel_assembly=np.float64(tim.get("kernel_assembly", 0.0)), t_solve=np.float64(tim.get("solve", 0.0)),
+        **{k: np.asarray(getattr(result, k), dtype=float) for k in _CHECKPOINT_FIELDS})
+
+
+def _timings(c):
+    """The ``timings`` of a StepResult read back from checkpoint data ``c`` (the keys it holds)."""
+    out = dict(retry=int(c["retry"])) if "retry" in c else {}
+    if "criterion" in c:
+        out.update(criterion=str(c["criterion"]), kernel_assembly=float(c["t_kernel_assembly"]),
+                   solve=float(c["t_solve"]))
+    return out
 
 
 def restart(path, problem):
@@ -97,7 +117,7 @@ def restart(path, problem):
                              f"({problem.n_nodes}, 4)")
         history.append(StepResult(c["step"], c["lam"], c["U"], int(c["iterations"]), c["residuals"].tolist(),
                                   c["energy"], float(c["external"]), c["f_int"], float(c["seconds"]),
-                                  dict(retry=int(c["retry"])) if "retry" in c else {}))
+                                  _timings(c)))
     angles = c["moment_angles"]
     if len(angles) != len(problem.scene.moments):
         raise ValueError(f"checkpoint {str(path)!r} has {len(angles)} end-moment angles, the problem "

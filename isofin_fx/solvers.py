@@ -52,8 +52,9 @@ class NewtonOptions:
     further iteration leaves (``for_networks``: ``fallback_stall=10``).
 
     ``damping``: Levenberg–Marquardt safeguard — an update raising the total energy (beyond 1e-11 of it) is
-    recomputed with the tangent's diagonal scaled by (1 + μ), μ = 1e-4, ×10 per rejection, ÷10 per
-    accepted update down to 0.  Fixed points are Newton's (R = 0), only the path changes.
+    recomputed with μ|diag| added to the tangent's diagonal (positive definite for a large enough μ even
+    where the tangent is indefinite, as past a fold), μ = 1e-4, ×10 per rejection, ÷10 per accepted update
+    down to 0.  Fixed points are Newton's (R = 0), only the path changes.
     ``line_search``: backtrack (halving, ≤ 6 times) while the update raises the total energy; ``"retry"``:
     only in a second attempt at a step that failed without it (with the exact tangent), before cutting back.
     ``tangent``: ``"exact"`` (the energy's Hessian) or ``"mip"`` (mixed integration point: the geometric
@@ -83,6 +84,11 @@ class NewtonOptions:
     control a part of a network can snap through: the load path has a fold just ahead, no step short of it
     converges, but one beyond it lands on the branch the structure snaps to (the quasi-static response
     jumps, as in experiments).  Such steps are marked " (jump)" in ``timings["criterion"]``.
+    ``jump_damped``: the last try of each jump (after those of :func:`_step`) is Newton with the exact tangent
+    and ``damping``, for at most this many iterations, without stall limit or fallback acceptance (the energy
+    falls while the residual does not; an iterate in mid-snap is no equilibrium): from the pre-snap state it
+    follows the energy down through the snap to the branch beyond, where Newton from that state misses it
+    (marked " (damped retry)").
     """
 
     rtol: float = 1e-10
@@ -100,6 +106,7 @@ class NewtonOptions:
     crawl: int = 25
     jump_after: int = 25
     jump_cuts: int = None
+    jump_damped: int = None
     predictor: bool = True  # secant extrapolation from the last two converged steps
     divergence: float = 1e8  # residual growth over the first iteration's that counts as divergence
     line_search: object = False  # False, True or "retry"
@@ -130,7 +137,7 @@ class NewtonOptions:
         if not isinstance(self.jump, (tuple, list)) or not all(
                 isinstance(f, numbers.Real) and not isinstance(f, bool) and 0 < f <= 10 for f in self.jump):
             raise ValueError(f"jump must be a tuple of increments in (0, 10] (× the nominal one), got {self.jump!r}")
-        for name in ("fallback_stall", "jump_cuts"):
+        for name in ("fallback_stall", "jump_cuts", "jump_damped"):
             v = getattr(self, name)
             if v is not None and (isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1):
                 raise ValueError(f"{name} must be None or an integer >= 1, got {v!r}")
@@ -142,11 +149,13 @@ class NewtonOptions:
         """Production settings for fibre networks: energy criterion, fallback at the reference code's
         5e-3 residual ratio, 10 cut-backs, mixed-integration-point tangent, a line-search retry of failed
         steps, jumps of ¼, ½, 1 and 2 nominal increments past a snap-through (after 4 cut-backs or 5 crawling
-        steps: each failed attempt at a large network costs minutes), a try that cycles with an acceptable
-        iterate at hand ends after 10 iterations without gain.  Verification:
+        steps: each failed attempt at a large network costs minutes), each jump's last try damped Newton of up
+        to 200 iterations, a try that cycles with an acceptable iterate at hand ends after 10 iterations without
+        gain.  Verification:
         ``for_networks(etol=1e-14, noise_hits=2, fallback=None)``."""
         return cls(**{**dict(criterion="energy", fallback=5e-3, max_cuts=10, tangent="mip", line_search="retry",
-                             jump=(0.25, 0.5, 1.0, 2.0), jump_after=5, jump_cuts=4, fallback_stall=10), **kw})
+                             jump=(0.25, 0.5, 1.0, 2.0), jump_after=5, jump_cuts=4, jump_damped=200,
+                             fallback_stall=10), **kw})
 
 
 @dataclass
@@ -204,9 +213,11 @@ def _update(problem, U, lam, out, opt, t, state):
     """Newton update from the tangent held by ``problem`` (that of U, BCs not applied yet), with the
     Levenberg–Marquardt energy safeguard if ``opt.damping``."""
     while True:
-        if state["mu"] > 0:
+        if state["mu"] > 0:  # A + μ|diag A|: positive definite for a large enough μ, even where A is not
             d = problem.A.getDiagonal()
-            d.scale(1.0 + state["mu"])
+            a = d.copy()
+            a.abs()
+            d.axpy(state["mu"], a)
             problem.A.setDiagonal(d)
         t0 = time.perf_counter()
         du = problem.solve_linear(-out["residual"])
@@ -232,12 +243,15 @@ def _update(problem, U, lam, out, opt, t, state):
         t["kernel_assembly"] += time.perf_counter() - t0
 
 
-def _tries(opt):
-    """The tries of :func:`_step`: [(options, label)]."""
+def _tries(opt, jump=False):
+    """The tries of :func:`_step`: [(options, label)]; for a ``jump`` the damped one last (``opt.jump_damped``)."""
     exact = replace(opt, tangent="exact", line_search=opt.line_search is True)
     tries = [(opt, "")] + ([(exact, " (exact retry)")] if opt.tangent == "mip" else [])
     if opt.line_search == "retry":
         tries.append((replace(exact, line_search=True), " (line-search retry)"))
+    if jump and opt.jump_damped:
+        tries.append((replace(exact, line_search=False, damping=True, max_iter=opt.jump_damped,
+                              stall=opt.jump_damped, fallback=None, fallback_stall=None), " (damped retry)"))
     return tries
 
 
@@ -333,15 +347,15 @@ def newton(problem, U0, lam, opt, U_prev=None, history=None):
                              + (f", noise {noise:.2e})" if noise is not None else ")"))
 
 
-def _step(problem, guess, lam, opt, U_start, attempt, first=0):
+def _step(problem, guess, lam, opt, U_start, attempt, first=0, jump=False):
     """Newton at λ from ``guess``, then the retries ``opt`` asks for: the exact tangent after a failure with
     the mixed-point one (its stresses can overshoot after a large first update), then the exact tangent with
-    a line search (``line_search="retry"``).  ``first`` > 0 (:func:`solve`: the try that converged the last
+    a line search (``line_search="retry"``), and for a ``jump`` damped Newton (``opt.jump_damped``).  ``first`` > 0 (:func:`solve`: the try that converged the last
     hard step) goes first; if it ends only by the fallback acceptance, the others follow in their order and its
     fallback is taken only if they all fail.  ``attempt`` collects the residual norms of the last try.
     Returns (newton's tuple with its criterion labelled with the retry, index of the try) or raises the last
     FloatingPointError."""
-    tries = _tries(opt)
+    tries = _tries(opt, jump)
     first = min(first, len(tries) - 1)
     order = [first] + [k for k in range(len(tries)) if k != first]
     held = None  # the shortcut's fallback, the last resort
@@ -466,7 +480,8 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
                 guess = _safeguarded(problem, guess, U_start, lam + step)
         attempt = []
         try:
-            (Un, out, its, hist, tim), k = _step(problem, guess, lam + step, opt, U_start, attempt, first)
+            (Un, out, its, hist, tim), k = _step(problem, guess, lam + step, opt, U_start, attempt, first,
+                                                 jumps is not None)
         except FloatingPointError as err:
             problem.reset_linearisation()
             attempts.append(dict(attempted_lambda=lam + step, error=str(err), residuals=attempt))

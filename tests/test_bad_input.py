@@ -97,6 +97,8 @@ CASES = {
     "Newton fallback_stall not an integer": (lambda: NewtonOptions(fallback_stall=2.5),
                                              "fallback_stall must be None or an integer >= 1"),
     "Newton jump_cuts < 1": (lambda: NewtonOptions(jump_cuts=0), "jump_cuts must be None or an integer >= 1"),
+    "Newton jump_damped not an integer": (lambda: NewtonOptions(jump_damped=2.5),
+                                          "jump_damped must be None or an integer >= 1"),
     "arc length ds <= 0": (lambda: arc_length(_clamped(), ds=0.0, n_steps=5), "ds > 0"),
     "checkpoint state shape": (lambda: io.Checkpoint(_tmpdir()).write(0, 0.0, np.zeros((3, 3))), r"\(n_nodes, 4\)"),
 }

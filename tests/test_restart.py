@@ -1,6 +1,7 @@
 """Nothing is lost: every converged step is on disk (checkpoint, CSV, XDMF) before the next starts, a killed
 run keeps them, a restart from the last one repeats the uninterrupted run, and a failed run reports why."""
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -13,7 +14,7 @@ from test_io import read_h5, xdmf_datasets, xdmf_mesh
 
 from isofin_fx import benchmarks as B
 from isofin_fx import curves, io, report
-from isofin_fx.boxload import box_scene
+from isofin_fx.boxload import box_scene, run_box_test
 from isofin_fx.junctions import Undulation, build_model
 from isofin_fx.network import voronoi_network
 from isofin_fx.model import Material, Model, circular_section
@@ -315,6 +316,68 @@ def test_restart_after_a_hard_step_starts_with_its_retry(tmp_path):
     assert np.abs(again[-1].U - full[-1].U).max() <= 1e-10 * np.abs(full[-1].U).max()
 
 
+def _stopped_box_run(tmp_path, nm, k, **kw):
+    """A box run of ``nm`` to 10 % in 8 steps in ``tmp_path/full``, and a copy of its output in
+    ``tmp_path/stopped`` whose checkpoint ends at step ``k`` (as if the run had been killed after it: the
+    checkpoint is written first and file by file, so a killed run leaves its steps 0..k)."""
+    full = run_box_test(nm, "BIAX", 0.1, 8, tmp_path / "full", name="net", progress=False, **kw)
+    shutil.copytree(tmp_path / "full", tmp_path / "stopped")
+    for f in (tmp_path / "stopped" / "net.checkpoint").glob("step_*.npz"):
+        if int(f.stem[5:]) > k:
+            f.unlink()
+    return full
+
+
+def test_box_run_restarted_from_its_checkpoint_repeats_the_run(tmp_path):
+    """A generated network (10 seeds, generator seed 3) under BIAX to 10 % in 8 steps, with the exact tangent
+    (the mixed-point tangent is rebuilt from the last state on a restart, so it agrees only to the Newton
+    tolerance): restarted from its checkpoint after step 4 on a fresh model and Problem, the run repeats the
+    uninterrupted one — state of the last step to 1e-10 of max|U| (the restart tolerance), the stresses of every
+    step to 1e-10 relative — and its CSV and XDMF hold all steps again (the replayed ones equal to the
+    original rows to round-off)."""
+    def model():
+        return build_model(voronoi_network(10, 3), radius=1e-3, degree=3, h=0.1)
+
+    opt = NewtonOptions.for_networks(tangent="exact")
+    full = _stopped_box_run(tmp_path, model(), 4, options=opt)
+    again = run_box_test(model(), "BIAX", 0.1, 8, tmp_path / "stopped", name="net", progress=False, options=opt,
+                         restart=True)
+    assert full.error is None and again.error is None
+    n = len(full.rows)  # 9 and the cut-backs
+    assert [r["step"] for r in again.rows] == list(range(n)) and n >= 9
+    assert np.abs(again.results[-1].U - full.results[-1].U).max() <= 1e-10 * np.abs(full.results[-1].U).max()
+    for col in ("sigma_x1_x_over_E", "sigma_y1_y_over_E", "frac_membrane"):
+        a, b = again.column(col)[1:], full.column(col)[1:]
+        assert np.abs(a - b).max() <= 1e-10 * np.abs(b).max(), col
+    # steps 0..4 come from the checkpoint (their recorded wall times and tries), not from solving them again
+    assert [r["seconds"] for r in again.rows[:5]] == [r["seconds"] for r in full.rows[:5]]
+    assert [r["converged_by"] for r in again.rows] == [r["converged_by"] for r in full.rows]
+    csv = np.genfromtxt(tmp_path / "stopped" / "net.csv", delimiter=",", names=True)
+    assert csv["step"].tolist() == list(range(n))
+    assert np.allclose(csv["sigma_x1_x_over_E"], full.column("sigma_x1_x_over_E"), rtol=1e-10, atol=0)
+    assert len(xdmf_datasets(tmp_path / "stopped" / "net.xdmf")["displacement"]) == n
+
+
+def test_box_run_restart_refuses_another_run(tmp_path):
+    """A checkpoint continues only the run it was written by: another strain range, another network of the same
+    size or another mode is refused with a ValueError naming what differs; no checkpoint is a FileNotFoundError."""
+    nm = build_model(voronoi_network(10, 3), radius=1e-3, degree=3, h=0.1)
+    _stopped_box_run(tmp_path, nm, 2)
+    out = tmp_path / "stopped"
+    with pytest.raises(ValueError, match="max_strain 0.1 .checkpoint. vs 0.2"):
+        run_box_test(nm, "BIAX", 0.2, 8, out, name="net", progress=False, restart=True)
+    with pytest.raises(ValueError, match="mode 'BIAX' .checkpoint. vs 'UAX'"):
+        run_box_test(nm, "UAX", 0.1, 8, out, name="net", progress=False, restart=True)
+    moved = build_model(voronoi_network(10, 3), radius=1e-3, degree=3, h=0.1)
+    moved.model.X[0] += 1e-9
+    with pytest.raises(ValueError, match="model_sha256"):
+        run_box_test(moved, "BIAX", 0.1, 8, out, name="net", progress=False, restart=True)
+    with pytest.raises(FileNotFoundError, match="no run.json"):
+        run_box_test(nm, "BIAX", 0.1, 8, tmp_path / "elsewhere", name="net", progress=False, restart=True)
+    with pytest.raises(ValueError, match="needs the out_dir"):
+        run_box_test(nm, "BIAX", 0.1, 8, None, progress=False, restart=True)
+
+
 def _shallow_truss(P, h=0.1, r=2e-3):
     """Two straight beams (p = 3, 4 elements each) from (∓1, 0) to the crown (0, h), pinned at the feet,
     joined by a bending strip, crown load −P along y: snaps through to the inverted shape near P = 0.0046."""
@@ -412,4 +475,24 @@ def test_jumps_after_some_cut_backs_and_the_cut_backs_go_on_if_they_fail():
     assert len(jumped) == 2 and lam[jumped[1]] - lam[jumped[1] - 1] == pytest.approx(0.05, rel=1e-12)
     assert lam[jumped[1] - 1] == pytest.approx(0.458, abs=1e-3)
     assert res[-1].lam == ref[-1].lam == pytest.approx(2.0, rel=1e-14)
+    assert np.abs(res[-1].U - ref[-1].U).max() <= 1e-9 * abs(ref[-1].U[crown, 1])
+
+
+def test_a_damped_jump_lands_on_the_snapped_branch_where_the_plain_jumps_fail():
+    """The truss of the jump tests with at most 14 Newton iterations per try: plain Newton from the limit
+    point λ* = 0.458 fails at every jump (the first test above); with ``jump_damped=200`` the smallest jump
+    (λ* + 0.05) is tried last by damped Newton (exact tangent, Levenberg–Marquardt energy safeguard, up to 200
+    iterations), which follows the energy down through the snap: that step is labelled " (damped retry) (jump)",
+    it is the only jump, and the run ends at λ = 2 in the state of the independent default run (30 iterations,
+    which snaps through in one step) to 1e-9 of the crown's displacement (measured 6e-13)."""
+    scene = _shallow_truss(0.01)
+    crown = int(scene.model.patches[0].nodes[-1])
+    ref = solve(Problem(scene), n_steps=10, lam_end=2.0)
+    res = solve(Problem(scene), n_steps=10, lam_end=2.0,
+                options=NewtonOptions(max_iter=14, jump=(0.25, 0.5, 1.0, 2.0), jump_damped=200))
+    jumped = [r for r in res[1:] if r.timings["criterion"].endswith("(jump)")]
+    assert [r.timings["criterion"] for r in jumped] == ["tight (damped retry) (jump)"]
+    assert res[jumped[0].step - 1].lam == pytest.approx(0.458, abs=1e-3)
+    assert jumped[0].lam - res[jumped[0].step - 1].lam == pytest.approx(0.05, rel=1e-12)
+    assert ref[-1].U[crown, 1] < -2 * 0.1 and res[-1].lam == ref[-1].lam == pytest.approx(2.0, rel=1e-14)
     assert np.abs(res[-1].U - ref[-1].U).max() <= 1e-9 * abs(ref[-1].U[crown, 1])
