@@ -618,7 +618,7 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
     if series is not None:
         series.close()
     wall = time.perf_counter() - t_start
-    summary = summarise(bl, problem, rows, wall, t_setup, t_write[0], error)
+    summary = summarise(bl, problem, rows, wall, t_setup, t_write[0], error, replayed=len(history))
     summary["xdmf_steps"] = written["n"]
     summary["xdmf_error"] = written["failed"]
     if out_dir is not None and root:
@@ -647,14 +647,16 @@ def _interp(strain, y, at):
     return float(np.interp(at, s, y))
 
 
-def summarise(bl, problem, rows, wall, t_setup=0.0, t_write=0.0, error=None):
-    """Summary dict of a run (strains in absolute units, e.g. 0.1 = 10 %)."""
+def summarise(bl, problem, rows, wall, t_setup=0.0, t_write=0.0, error=None, replayed=0):
+    """Summary dict of a run (strains in absolute units, e.g. 0.1 = 10 %); ``replayed``: the number of rows
+    read back from a checkpoint (a restart), which the Problem's timers (``split_per_iteration``) did not see."""
     strain = np.array([r["strain"] for r in rows])
     steps = rows[1:]
     its = np.array([r["iterations"] for r in steps], dtype=float)
     tk = sum(r["t_kernel_assembly"] for r in steps)
     ts = sum(r["t_solve"] for r in steps)
     n_it = int(its.sum())
+    n_new = int(sum(r["iterations"] for r in rows[max(replayed, 1):]))  # the iterations this Problem timed
     n_eval = n_it + len(steps)  # one more evaluation than solves per step
     out = dict(mode=bl.mode, grip=bl.grip, max_strain=bl.max_strain, n_dofs=int(problem.n_dofs), effects=problem.effects,
                n_nodes=int(problem.n_nodes), counts=bl.nm.counts, radius=bl.nm.radius, E=bl.nm.material.E,
@@ -673,7 +675,8 @@ def summarise(bl, problem, rows, wall, t_setup=0.0, t_write=0.0, error=None):
                # the Problem's counters over the whole run (failed attempts, residual-only evaluations and
                # noise probes included) per accepted Newton iteration: kernels, assembly, constraints +
                # factorisation, back substitution
-               split_per_iteration={k: v / max(n_it, 1) for k, v in dict(
+               restarted_from_step=replayed - 1 if replayed else None,
+               split_per_iteration={k: v / max(n_new, 1) for k, v in dict(
                    kernel=problem.timings["kernel"], assembly=problem.timings["assembly"],
                    factorisation=problem.timings["factor"],
                    back_substitution=problem.timings["solve"] - problem.timings["factor"]).items()},

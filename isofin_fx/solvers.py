@@ -76,11 +76,13 @@ class NewtonOptions:
     converged, the next step starts with that retry: such steps come in runs), halving cut-back on failure (at most
     ``max_cuts`` in a row), growth by ``growth`` after success up to the nominal increment; the run stops
     (ConvergenceError) after ``crawl`` consecutive steps shorter than 1e-2 of the nominal one.
-    ``jump``: when a step has failed after ``jump_cuts`` cut-backs (default: after every cut-back), or
-    ``jump_after`` consecutive steps have crawled (each shorter than 1e-2 of the nominal one), the next step
-    is tried from the last converged state (no predictor) with these increments (× the nominal one, in
-    turn); if all fail, the cut-backs or the crawl go on where they were (a step that fails after every
-    cut-back stops the run; the jumps are tried once per converged state).  Under displacement
+    ``jump``: when a step of at most 2^(1 − ``jump_cuts``) nominal increments has failed (the ``jump_cuts``-th
+    failure after a nominal step; sooner where the steps have already shrunk towards a fold; default: after
+    every cut-back), or ``jump_after`` consecutive steps have crawled (each shorter than 1e-2 of the nominal
+    one), the next step is tried from the last converged state (no predictor) with these increments (× the
+    nominal one, in turn); if all fail, the cut-backs (skipping increments a jump tried) or the crawl go on
+    where they were (a step that fails after every cut-back stops the run; the jumps are tried once per
+    converged state).  Under displacement
     control a part of a network can snap through: the load path has a fold just ahead, no step short of it
     converges, but one beyond it lands on the branch the structure snaps to (the quasi-static response
     jumps, as in experiments).  Such steps are marked " (jump)" in ``timings["criterion"]``.
@@ -488,7 +490,9 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
             if jumps is None:
                 cuts += 1
                 cut = cuts <= opt.max_cuts and abs(step) / 2 > 1e-9 * abs(dl_max)  # (else λ no longer moves)
-                if cut and (cuts != opt.jump_cuts or not opt.jump or tried == lam):
+                small = (opt.jump_cuts is not None
+                         and abs(step) <= abs(dl_max) * 2.0 ** (1 - opt.jump_cuts) * (1 + 1e-12))
+                if cut and (not small or not opt.jump or tried == lam):
                     dl = step / 2
                     continue
                 jumps = _jumps(opt, dl_max, lam_end - lam) if tried != lam else []
@@ -498,6 +502,9 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
                 continue
             if resume is not None:  # no jump passed: cut back or crawl on
                 dl, jumps, resume = resume, None, None
+                while any(abs(lam + dl - a["attempted_lambda"]) <= 1e-12 * abs(span) for a in attempts) \
+                        and abs(dl) / 2 > 1e-9 * abs(dl_max):  # (a jump tried it)
+                    dl, cuts = dl / 2, cuts + 1
                 continue
             report = dict(last_converged_lambda=lam, last_converged_step=results[-1].step,
                           attempted_lambda=lam + step, error=str(err), cut_backs=max(cuts - 1, 0),

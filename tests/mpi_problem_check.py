@@ -4,7 +4,9 @@ Usage: [mpirun -n N] python tests/mpi_problem_check.py OUT_DIR [CASE ...]
 
 Cases (all by default): ``mainspring`` (planar cantilever of two patches joined by a strip under an end
 moment), ``bend45`` (spatial 45° bend under a tip load), ``case2`` (the reference Case2 straight network,
-BIAX to 1 % in 2 steps) and ``voronoi`` (meshes/voronoi60_seed1.npz, BIAX to 1 % in 2 steps); the networks
+BIAX to 1 % in 2 steps), ``voronoi`` (meshes/voronoi60_seed1.npz, BIAX to 1 % in 2 steps) and ``restart``
+(after ``voronoi``: its run continued by ``run_box_test(restart=True)`` from its checkpoint cut after step 1,
+on a fresh model and Problem); the networks
 write the run's CSV, JSON and XDMF to OUT_DIR/CASE/CASE.* and an XDMF of fixed data to OUT_DIR/CASE/fixed.xdmf
 (:func:`fixed_data_xdmf`).  Each case writes OUT_DIR/CASE.npz with the DOF vector
 ``u`` of every converged step (n_steps+1, n_dofs) in global order, the internal forces ``f_int`` and the
@@ -35,6 +37,8 @@ def beam_case(name):
 
 
 def network_case(name, out_dir):
+    from mpi4py import MPI
+
     from isofin_fx.boxload import run_box_test
     from isofin_fx.solvers import NewtonOptions
     from isofin_fx.junctions import build_model
@@ -42,11 +46,17 @@ def network_case(name, out_dir):
 
     net = load_mat(CASE2) if name == "case2" else load(VORONOI)
     nm = build_model(net, radius=1e-3)
+    if name == "restart":  # the voronoi run killed after step 1 (its checkpoint files are written one by one)
+        if MPI.COMM_WORLD.rank == 0:
+            (out_dir / "voronoi" / "voronoi.checkpoint" / "step_000002.npz").unlink()
+        MPI.COMM_WORLD.barrier()
     run = run_box_test(nm, "BIAX", 0.01, 2, options=NewtonOptions.for_networks(etol=1e-14, noise_hits=2, fallback=None),
-                       progress=False, out_dir=out_dir / name, name=name)
+                       progress=False, out_dir=out_dir / ("voronoi" if name == "restart" else name),
+                       name="voronoi" if name == "restart" else name, restart=name == "restart", xdmf=name != "restart")
     if run.error is not None:
         raise RuntimeError(f"{name}: {run.error}")
-    fixed_data_xdmf(run.problem, out_dir / name / "fixed.xdmf")
+    if name != "restart":
+        fixed_data_xdmf(run.problem, out_dir / name / "fixed.xdmf")
     return run.problem, run.results
 
 
@@ -83,4 +93,4 @@ def main(out_dir, cases):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2:] or ["mainspring", "bend45", "case2", "voronoi"])
+    main(sys.argv[1], sys.argv[2:] or ["mainspring", "bend45", "case2", "voronoi", "restart"])

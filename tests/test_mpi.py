@@ -30,7 +30,8 @@ from test_io import read_h5, xdmf_datasets, xdmf_mesh
 HERE = Path(__file__).resolve().parent
 SCRIPT = HERE / "mpi_problem_check.py"
 TOL = {"mainspring": (1e-10, 1e-10, 1e-10), "bend45": (1e-10, 1e-10, 1e-10),
-       "case2": (1e-9, 1e-10, 1e-10), "voronoi": (5e-7, 1e-8, 1e-10)}   # u, reactions, energies
+       "case2": (1e-9, 1e-10, 1e-10), "voronoi": (5e-7, 1e-8, 1e-10),
+       "restart": (5e-7, 1e-8, 1e-10)}   # u, reactions, energies
 
 pytestmark = pytest.mark.mpi
 
@@ -60,6 +61,17 @@ def test_two_ranks_match_serial(runs, case):
     assert _rel(two["reactions"], one["reactions"]) <= tol_r
     assert _rel(two["energy"], one["energy"]) <= tol_e
     assert np.linalg.norm(one["reactions"]) > 0 and np.abs(one["u"][-1]).max() > 0   # something was loaded
+
+
+@pytest.mark.parametrize("n", [0, 2], ids=["serial", "2 ranks"])
+def test_restarted_network_run_repeats_it(runs, n):
+    """The voronoi run continued from its checkpoint cut after step 1 (``run_box_test(restart=True)``: every
+    rank reads the checkpoint, rank 0 goes on writing it) on a fresh model and Problem: the DOF vectors of all
+    steps and the reactions equal those of the uninterrupted run on the same ranks to 1e-10 relative (the
+    restart tolerance; measured 0, serially)."""
+    full, again = (np.load(runs[n] / f"{case}.npz") for case in ("voronoi", "restart"))
+    assert again["u"].shape == full["u"].shape == (3, full["u"].shape[1])
+    assert _rel(again["u"], full["u"]) <= 1e-10 and _rel(again["reactions"], full["reactions"]) <= 1e-10
 
 
 def _h5(tmp_path, xdmf):

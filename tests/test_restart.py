@@ -343,6 +343,7 @@ def test_box_run_restarted_from_its_checkpoint_repeats_the_run(tmp_path):
     again = run_box_test(model(), "BIAX", 0.1, 8, tmp_path / "stopped", name="net", progress=False, options=opt,
                          restart=True)
     assert full.error is None and again.error is None
+    assert again.summary["restarted_from_step"] == 4 and full.summary["restarted_from_step"] is None
     n = len(full.rows)  # 9 and the cut-backs
     assert [r["step"] for r in again.rows] == list(range(n)) and n >= 9
     assert np.abs(again.results[-1].U - full.results[-1].U).max() <= 1e-10 * np.abs(full.results[-1].U).max()
@@ -458,9 +459,10 @@ def test_a_crawl_goes_on_when_no_jump_passes_it():
 
 def test_jumps_after_some_cut_backs_and_the_cut_backs_go_on_if_they_fail():
     """The truss with ``jump_cuts=2`` and a single ¼-increment jump: the step 0.4 → 0.6 fails, and so does
-    its first cut-back (→ 0.5); the jump from 0.4 (→ 0.45) converges.  From 0.45 the same happens, but the
-    jump (→ 0.5, beyond the limit point 0.458 and not onto the snapped branch within 14 iterations) fails, so
-    the cut-backs go on (0.5, 0.475, 0.4625 fail; 0.45625 = 0.45 + 0.2/32 converges) and the steps creep to
+    its first cut-back (→ 0.5); the jump from 0.4 (→ 0.45) converges.  From 0.45 the regrown step to 0.55 (half
+    the nominal increment, the size at which ``jump_cuts=2`` jumps) fails, and so does the jump (→ 0.5, beyond
+    the limit point 0.458 and not onto the snapped branch within 14 iterations), so the cut-backs go on,
+    skipping the 0.5 the jump tried (0.475, 0.4625 fail; 0.45625 = 0.45 + 0.2/32 converges) and the steps creep to
     the limit point, where the jump from there lands on the inverted branch.  The run ends at λ = 2 in the
     state of the independent default run (1e-9 of the crown's displacement)."""
     scene = _shallow_truss(0.01)

@@ -1,6 +1,6 @@
 """Biaxial run of a generated network on any number of ranks: set-up and Newton-iteration timings, memory.
 
-Usage: [mpirun -n N python -m mpi4py] tests/benchmarks/mpi_network_bench.py OUT.json N_FIBRES [N_STEPS] [STRAIN]
+Usage: [mpirun -n N python -m mpi4py] tests/benchmarks/mpi_network_bench.py OUT.json N_FIBRES [N_STEPS] [STRAIN] [restart]
 
 The network is ``voronoi_network`` at the density of meshes/voronoi60_seed1 (60 seeds in the unit box give
 ~310 fibres) scaled up in volume: n_seeds = 60·N_FIBRES/310 in a cube of side (n_seeds/60)^(1/3), so fibre
@@ -9,14 +9,16 @@ boxes lose fewer fibres at their faces, so the count comes out up to ~1.3× N_FI
 count and DOFs).  BIAX to
 STRAIN (default 1 %) in N_STEPS (default 2) with the production Newton settings (NewtonOptions.for_networks).
 Rank 0 writes a JSON dict (times in seconds, memory in MB: peak RSS per rank); the step table goes to
-OUT/biaxial.csv (OUT = OUT.json without its suffix) and a progress line per step to stdout as the run goes.
+OUT/biaxial.csv (OUT = OUT.json without its suffix), the state of every step to OUT/biaxial.checkpoint/, and a
+progress line per step to stdout as the run goes; ``restart`` continues the run from that checkpoint (on any
+number of ranks; wall_run is then the continued part's, the step times of the earlier part come from the checkpoint).
 """
 import sys
 import time
 from pathlib import Path
 
 
-def main(out, n_fibres, n_steps=2, strain=0.01):
+def main(out, n_fibres, n_steps=2, strain=0.01, restart=False):
     from mpi4py import MPI
 
     from isofin_fx.boxload import run_box_test
@@ -34,13 +36,13 @@ def main(out, n_fibres, n_steps=2, strain=0.01):
     nm = build_model(net)
     t_model = time.perf_counter() - t0
     run = run_box_test(nm, "BIAX", strain, n_steps, progress=True, xdmf=False,
-                       out_dir=Path(out).with_suffix(""), name="biaxial")
+                       out_dir=Path(out).with_suffix(""), name="biaxial", restart=restart)
     s = run.summary
     rss = comm.gather(s["peak_rss_mb"], root=0)
     if comm.rank == 0:
         n_eval = s["newton_iterations"] + s["n_steps_converged"]
         write_json(out, dict(
-            ranks=comm.size, n_fibres=len(net.fibres), n_seeds=n_seeds, side=side, n_dofs=s["n_dofs"],
+            ranks=comm.size, restarted_from_step=s["restarted_from_step"], n_fibres=len(net.fibres), n_seeds=n_seeds, side=side, n_dofs=s["n_dofs"],
             n_nodes=s["n_nodes"], effects=s["effects"], steps=s["n_steps_converged"],
             final_strain=s["final_strain"], newton_iterations=s["newton_iterations"],
             t_network=t_net, t_model=t_model, t_problem_setup=s["setup_time"], wall_run=s["wall_time"],
@@ -52,4 +54,5 @@ def main(out, n_fibres, n_steps=2, strain=0.01):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], int(sys.argv[2]), *(int(a) for a in sys.argv[3:4]), *(float(a) for a in sys.argv[4:5]))
+    main(sys.argv[1], int(sys.argv[2]), *(int(a) for a in sys.argv[3:4]), *(float(a) for a in sys.argv[4:5]),
+         *(a == "restart" for a in sys.argv[5:6]))
