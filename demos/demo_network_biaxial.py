@@ -35,8 +35,9 @@ strain ε goes to ``--max-strain`` (0.5) in ``--steps`` (100) load increments wi
 halving cut-backs.  ``--criterion``: ``energy`` (default, ``NewtonOptions.for_networks()``): |du·R| ≤ 1e-12 of the
 step's first update, or the residual at its round-off floor (measured each step), or, at
 instabilities ("fallback" steps, counted), the best iterate if its residual ratio is below the
-reference code's 5e-3; where a part of the network snaps through and 4 cut-backs fail, the step
-"jumps" past the fold (``NewtonOptions.jump``; marked in ``converged_by``).  The junction arcs are ~1e10 times stiffer than the fibres' bending, so the
+reference code's 5e-3; where a part of the network snaps through (a step of ⅛ increment or less fails after
+cut-backs), the step "jumps" past the fold from the last converged state, by damped Newton as its last try
+(``NewtonOptions.jump``, ``jump_damped``; marked in ``converged_by``).  The junction arcs are ~1e10 times stiffer than the fibres' bending, so the
 residual cannot fall below ~1e-6 and fixed relative tolerances fail; ``tight``: ``solvers.NewtonOptions``
 with rtol = 1e-6, utol = 1e-9; ``paper``: the reference code's ratio tests.  ``--line-search``: ``retry``
 (default, as ``for_networks``: a failed step is retried with an energy line search), ``always`` or ``off``.  ``--tangent``: ``mip``
