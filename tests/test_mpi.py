@@ -67,11 +67,13 @@ def test_two_ranks_match_serial(runs, case):
 def test_restarted_network_run_repeats_it(runs, n):
     """The voronoi run continued from its checkpoint cut after step 1 (``run_box_test(restart=True)``: every
     rank reads the checkpoint, rank 0 goes on writing it) on a fresh model and Problem: the DOF vectors of all
-    steps and the reactions equal those of the uninterrupted run on the same ranks to 1e-10 relative (the
-    restart tolerance; measured 0, serially)."""
+    steps and the reactions equal those of the uninterrupted run on the same ranks — serially to 1e-10 relative
+    (the restart tolerance; measured 0), on 2 ranks to the round-off spread of the case (TOL: the parallel
+    reductions and factorisation are not bit-reproducible from run to run; measured 2e-10 in u)."""
     full, again = (np.load(runs[n] / f"{case}.npz") for case in ("voronoi", "restart"))
+    tol_u, tol_r, _ = (1e-10, 1e-10, None) if n == 0 else TOL["restart"]
     assert again["u"].shape == full["u"].shape == (3, full["u"].shape[1])
-    assert _rel(again["u"], full["u"]) <= 1e-10 and _rel(again["reactions"], full["reactions"]) <= 1e-10
+    assert _rel(again["u"], full["u"]) <= tol_u and _rel(again["reactions"], full["reactions"]) <= tol_r
 
 
 def _h5(tmp_path, xdmf):
