@@ -352,8 +352,8 @@ def newton(problem, U0, lam, opt, U_prev=None, history=None):
 def _step(problem, guess, lam, opt, U_start, attempt, first=0, jump=False):
     """Newton at λ from ``guess``, then the retries ``opt`` asks for: the exact tangent after a failure with
     the mixed-point one (its stresses can overshoot after a large first update), then the exact tangent with
-    a line search (``line_search="retry"``), and for a ``jump`` damped Newton (``opt.jump_damped``).  ``first`` > 0 (:func:`solve`: the try that converged the last
-    hard step) goes first; if it ends only by the fallback acceptance, the others follow in their order and its
+    a line search (``line_search="retry"``), and for a ``jump`` damped Newton (``opt.jump_damped``).
+    ``first`` > 0 (:func:`solve`: the try that converged the last hard step) goes first; if it ends only by the fallback acceptance, the others follow in their order and its
     fallback is taken only if they all fail.  ``attempt`` collects the residual norms of the last try.
     Returns (newton's tuple with its criterion labelled with the retry, index of the try) or raises the last
     FloatingPointError."""
