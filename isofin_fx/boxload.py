@@ -365,7 +365,8 @@ def step_columns(bl):
     cols += ["balance_rel", "E_fibre_membrane", "E_fibre_bending", "E_fibre_torsion", "frac_membrane",
              "frac_bending", "frac_torsion", "frac_membrane_nobridge", "frac_bending_nobridge",
              "frac_torsion_nobridge", "E_arc", "E_strip", "iterations", "residual", "seconds",
-             "t_kernel_assembly", "t_solve", "converged_by", "min_tangent_cos", "min_tangent_cos_patch"]
+             "t_kernel_assembly", "t_solve", "converged_by", "failed_tries", "failed_iterations", "failed_seconds",
+             "min_tangent_cos", "min_tangent_cos_patch"]
     return cols
 
 
@@ -400,7 +401,8 @@ def step_row(bl, problem, res):
                **_fractions_without_bridges(bl, problem, res, ef),
                iterations=res.iterations, residual=res.residuals[-1] if res.residuals else 0.0,
                seconds=res.seconds, t_kernel_assembly=res.timings.get("kernel_assembly", 0.0),
-               t_solve=res.timings.get("solve", 0.0), converged_by=res.timings.get("criterion", ""))
+               t_solve=res.timings.get("solve", 0.0), converged_by=res.timings.get("criterion", ""),
+               **{k: res.timings.get(k, 0) for k in ("failed_tries", "failed_iterations", "failed_seconds")})
     turn = res.timings.get("tangent_reversal")
     row["min_tangent_cos"], row["min_tangent_cos_patch"] = problem.tangent_reversal(res.U) if turn is None else turn
     return row
@@ -601,7 +603,9 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
             sig = "  ".join(f"σ{_COMP[c]}/E={row[f'sigma_{f}_{_COMP[c]}_over_E']:.3e}" for f, c in bl.loaded)
             print(f"[{name}] step {res.step:3d}  strain {100 * row['strain']:6.2f}%  {sig}  "
                   f"mem/ben/tor {row['frac_membrane']:.3f}/{row['frac_bending']:.3f}/{row['frac_torsion']:.3f}"
-                  f"  its {res.iterations:2d}  {res.seconds:6.2f}s", file=stream, flush=True)
+                  f"  its {res.iterations:2d}  {res.seconds:6.2f}s"
+                  + (f"  (failed: {row['failed_tries']} tries, {row['failed_iterations']} its, "
+                     f"{row['failed_seconds']:.1f}s)" if row["failed_tries"] else ""), file=stream, flush=True)
 
     for res in history:
         callback(res, replay=True)
@@ -670,6 +674,9 @@ def summarise(bl, problem, rows, wall, t_setup=0.0, t_write=0.0, error=None, rep
                max_iterations=int(its.max()) if len(its) else None,
                wall_time=wall, setup_time=t_setup, write_time=t_write,
                time_kernel_assembly=tk, time_solve=ts,
+               # the Newton tries that failed (in failed attempts and before the converging try of a step)
+               failed_iterations=int(sum(r["failed_iterations"] for r in steps)),
+               time_failed=float(sum(r["failed_seconds"] for r in steps)),
                time_per_iteration_kernel_assembly=tk / max(n_eval, 1),
                time_per_iteration_solve=ts / max(n_it, 1),
                # the Problem's counters over the whole run (failed attempts, residual-only evaluations and

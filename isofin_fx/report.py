@@ -83,13 +83,16 @@ def write_step(checkpoint, result, problem):
     """Store the converged StepResult ``result`` of a run of ``problem`` in ``checkpoint`` (an
     :class:`~isofin_fx.io.Checkpoint`): U, λ, step, the fields :func:`restart` needs to rebuild it, the
     end moments' angles, and of ``timings`` the try that converged it (``retry``), the test that ended it
-    (``criterion``) and the seconds in kernels + assembly and in solves.  Returns the file's path."""
+    (``criterion``), the seconds in kernels + assembly and in solves, and the failed tries before it
+    (``failed_tries``, ``failed_iterations``, ``failed_seconds``).  Returns the file's path."""
     tim = result.timings
     return checkpoint.write(
         result.step, result.lam, result.U,
         moment_angles=np.array([np.nan if m.angle is None else m.angle for m in problem.scene.moments]),
         retry=np.int64(tim.get("retry", 0)), criterion=np.str_(tim.get("criterion", "")),
         t_kernel_assembly=np.float64(tim.get("kernel_assembly", 0.0)), t_solve=np.float64(tim.get("solve", 0.0)),
+        failed_tries=np.int64(tim.get("failed_tries", 0)), failed_iterations=np.int64(tim.get("failed_iterations", 0)),
+        failed_seconds=np.float64(tim.get("failed_seconds", 0.0)),
         **{k: np.asarray(getattr(result, k), dtype=float) for k in _CHECKPOINT_FIELDS})
 
 
@@ -99,6 +102,9 @@ def _timings(c):
     if "criterion" in c:
         out.update(criterion=str(c["criterion"]), kernel_assembly=float(c["t_kernel_assembly"]),
                    solve=float(c["t_solve"]))
+    if "failed_tries" in c:
+        out.update(failed_tries=int(c["failed_tries"]), failed_iterations=int(c["failed_iterations"]),
+                   failed_seconds=float(c["failed_seconds"]))
     return out
 
 

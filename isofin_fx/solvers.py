@@ -166,7 +166,11 @@ class StepResult:
     (by role and term, see Problem.energy_by_role), external potential, internal force vector, wall time,
     and ``timings`` (seconds in kernel_assembly, solve, noise; ``criterion``: the test that ended the step;
     ``tangent_reversal``: Problem.tangent_reversal before the frames were rebased; ``rebased``: Gauss points
-    rebased after the step; ``retry``: the index of the try of ``solvers._step`` that converged it)."""
+    rebased after the step; ``retry``: the index of the try of ``solvers._step`` that converged it;
+    ``failed_tries``, ``failed_iterations``, ``failed_seconds``: the Newton tries that failed on the way to
+    this step — in failed attempts at other increments and before the try that converged it —, their
+    iterations and wall time; ``seconds`` is the wall time of the attempt that converged, its failed tries
+    included)."""
 
     step: int
     lam: float
@@ -349,12 +353,13 @@ def newton(problem, U0, lam, opt, U_prev=None, history=None):
                              + (f", noise {noise:.2e})" if noise is not None else ")"))
 
 
-def _step(problem, guess, lam, opt, U_start, attempt, first=0, jump=False):
+def _step(problem, guess, lam, opt, U_start, attempt, first=0, jump=False, failed=None):
     """Newton at λ from ``guess``, then the retries ``opt`` asks for: the exact tangent after a failure with
     the mixed-point one (its stresses can overshoot after a large first update), then the exact tangent with
     a line search (``line_search="retry"``), and for a ``jump`` damped Newton (``opt.jump_damped``).
     ``first`` > 0 (:func:`solve`: the try that converged the last hard step) goes first; if it ends only by the fallback acceptance, the others follow in their order and its
-    fallback is taken only if they all fail.  ``attempt`` collects the residual norms of the last try.
+    fallback is taken only if they all fail.  ``attempt`` collects the residual norms of the last try,
+    ``failed`` (a list, if given) (iterations, seconds) of every try that failed.
     Returns (newton's tuple with its criterion labelled with the retry, index of the try) or raises the last
     FloatingPointError."""
     tries = _tries(opt, jump)
@@ -366,9 +371,12 @@ def _step(problem, guess, lam, opt, U_start, attempt, first=0, jump=False):
             problem.reset_linearisation()
             attempt.clear()
         o, label = tries[k]
+        t0 = time.perf_counter()
         try:
             result = newton(problem, guess, lam, o, U_start, history=attempt)
         except FloatingPointError:
+            if failed is not None:
+                failed.append((max(len(attempt) - 1, 0), time.perf_counter() - t0))
             if n < len(order) - 1:
                 continue
             if held is None:
@@ -467,6 +475,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
     span = lam_end - lam0
     dl_max = span / n_steps
     dl, lam, cuts, crawling, attempts, jumps, n_jumps = dl_max, results[-1].lam, 0, 0, [], None, 0
+    failed = []  # (iterations, seconds) of the tries that failed since the last converged step
     resume = tried = None  # the increment to go on with if no jump passes; the λ the jumps were tried from
     if len(results) > 1:  # a restart regrows the last increment as the uninterrupted run does
         dl = np.sign(span) * min(abs(results[-1].lam - results[-2].lam) * opt.growth, abs(dl_max))
@@ -483,7 +492,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
         attempt = []
         try:
             (Un, out, its, hist, tim), k = _step(problem, guess, lam + step, opt, U_start, attempt, first,
-                                                 jumps is not None)
+                                                 jumps is not None, failed)
         except FloatingPointError as err:
             problem.reset_linearisation()
             attempts.append(dict(attempted_lambda=lam + step, error=str(err), residuals=attempt))
@@ -515,8 +524,9 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
                                    + (f" and {n_jumps} jumps" if n_jumps else "") + f": {err}",
                                    report) from err
         lam += step
-        cuts, attempts, n_jumps = 0, [], 0
-        tim["retry"] = k
+        tim.update(retry=k, failed_tries=len(failed), failed_iterations=sum(f[0] for f in failed),
+                   failed_seconds=sum(f[1] for f in failed))
+        cuts, attempts, n_jumps, failed = 0, [], 0, []
         if jumps is not None:
             tim["criterion"] += " (jump)"
         crawling = crawling + 1 if abs(step) < 1e-2 * abs(dl_max) else 0

@@ -498,3 +498,18 @@ def test_a_damped_jump_lands_on_the_snapped_branch_where_the_plain_jumps_fail():
     assert jumped[0].lam - res[jumped[0].step - 1].lam == pytest.approx(0.05, rel=1e-12)
     assert ref[-1].U[crown, 1] < -2 * 0.1 and res[-1].lam == ref[-1].lam == pytest.approx(2.0, rel=1e-14)
     assert np.abs(res[-1].U - ref[-1].U).max() <= 1e-9 * abs(ref[-1].U[crown, 1])
+
+
+def test_steps_count_the_tries_that_failed_on_the_way():
+    """The run of the test above: the step that converges at 0.45625 comes after four failed attempts of one
+    try each (0.55, the jump to 0.5, 0.475, 0.4625), which ``failed_tries`` counts; over the run, the converged
+    and the failed iterations add up to the linear solves the Problem counted (no line search, no damping:
+    one solve per iteration; an independent counter), and the failed tries' seconds lie within the run's."""
+    problem = Problem(_shallow_truss(0.01))
+    t0 = time.perf_counter()
+    res = solve(problem, n_steps=10, lam_end=2.0, options=NewtonOptions(max_iter=14, jump_cuts=2, jump=(0.25,)))
+    wall = time.perf_counter() - t0
+    after = next(r for r in res if r.lam == pytest.approx(0.45625, rel=1e-9))
+    assert after.timings["failed_tries"] == 4
+    assert sum(r.iterations + r.timings.get("failed_iterations", 0) for r in res) == problem.timings["solves"]
+    assert 0 < sum(r.timings.get("failed_seconds", 0) for r in res) < wall

@@ -45,6 +45,7 @@ def main(out, n_fibres, n_steps=2, strain=0.01, restart=False):
             ranks=comm.size, restarted_from_step=s["restarted_from_step"], n_fibres=len(net.fibres), n_seeds=n_seeds, side=side, n_dofs=s["n_dofs"],
             n_nodes=s["n_nodes"], effects=s["effects"], steps=s["n_steps_converged"],
             final_strain=s["final_strain"], newton_iterations=s["newton_iterations"],
+            failed_iterations=s["failed_iterations"], t_failed=s["time_failed"],
             t_network=t_net, t_model=t_model, t_problem_setup=s["setup_time"], wall_run=s["wall_time"],
             t_kernel_assembly=s["time_kernel_assembly"], t_solve=s["time_solve"],
             t_per_iteration=(s["time_kernel_assembly"] + s["time_solve"]) / max(s["newton_iterations"], 1),
