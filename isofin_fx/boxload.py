@@ -513,7 +513,8 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
     the XDMF series ``out_dir/name.xdmf`` (every patch sampled at 8 segments per element; point fields
     displacement (3) and twist; cell fields role (0 beam, 1 fibre, 2 arc, 3 strip), fibre id, and the
     energy densities per reference length by term if ``energy_density``); a progress line per step goes to
-    ``stream`` (stdout) when ``progress``.  With ``out_dir=None`` nothing is written.
+    ``stream`` (stdout) when ``progress`` (the failed tries before a step, if any; the steps a restart
+    replays are marked).  With ``out_dir=None`` nothing is written.
 
     ``restart=True`` continues the run whose checkpoint is in ``out_dir`` (killed, stopped by a failed step, or
     finished) with the same network, load and ``n_steps``, and ``options`` that may differ (e.g. to pass a
@@ -605,7 +606,8 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
                   f"mem/ben/tor {row['frac_membrane']:.3f}/{row['frac_bending']:.3f}/{row['frac_torsion']:.3f}"
                   f"  its {res.iterations:2d}  {res.seconds:6.2f}s"
                   + (f"  (failed: {row['failed_tries']} tries, {row['failed_iterations']} its, "
-                     f"{row['failed_seconds']:.1f}s)" if row["failed_tries"] else ""), file=stream, flush=True)
+                     f"{row['failed_seconds']:.1f}s)" if row["failed_tries"] else "")
+                  + ("  (replayed from the checkpoint)" if replay else ""), file=stream, flush=True)
 
     for res in history:
         callback(res, replay=True)

@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from io import StringIO
 from pathlib import Path
 
 import numpy as np
@@ -334,14 +335,15 @@ def test_box_run_restarted_from_its_checkpoint_repeats_the_run(tmp_path):
     tolerance): restarted from its checkpoint after step 4 on a fresh model and Problem, the run repeats the
     uninterrupted one — state of the last step to 1e-10 of max|U| (the restart tolerance), the stresses of every
     step to 1e-10 relative — and its CSV and XDMF hold all steps again (the replayed ones equal to the
-    original rows to round-off)."""
+    original rows to round-off); the progress lines of the replayed steps say so."""
     def model():
         return build_model(voronoi_network(10, 3), radius=1e-3, degree=3, h=0.1)
 
     opt = NewtonOptions.for_networks(tangent="exact")
     full = _stopped_box_run(tmp_path, model(), 4, options=opt)
-    again = run_box_test(model(), "BIAX", 0.1, 8, tmp_path / "stopped", name="net", progress=False, options=opt,
-                         restart=True)
+    lines = StringIO()
+    again = run_box_test(model(), "BIAX", 0.1, 8, tmp_path / "stopped", name="net", options=opt, restart=True,
+                         stream=lines)
     assert full.error is None and again.error is None
     assert again.summary["restarted_from_step"] == 4 and full.summary["restarted_from_step"] is None
     n = len(full.rows)  # 9 and the cut-backs
@@ -353,6 +355,8 @@ def test_box_run_restarted_from_its_checkpoint_repeats_the_run(tmp_path):
     # steps 0..4 come from the checkpoint (their recorded wall times and tries), not from solving them again
     assert [r["seconds"] for r in again.rows[:5]] == [r["seconds"] for r in full.rows[:5]]
     assert [r["converged_by"] for r in again.rows] == [r["converged_by"] for r in full.rows]
+    steps = [ln for ln in lines.getvalue().splitlines() if " step " in ln]  # progress: replayed ones marked
+    assert [ln.endswith("(replayed from the checkpoint)") for ln in steps] == [k < 5 for k in range(n)]
     csv = np.genfromtxt(tmp_path / "stopped" / "net.csv", delimiter=",", names=True)
     assert csv["step"].tolist() == list(range(n))
     assert np.allclose(csv["sigma_x1_x_over_E"], full.column("sigma_x1_x_over_E"), rtol=1e-10, atol=0)
