@@ -269,10 +269,24 @@ def apply_dirichlet(A: PETSc.Mat, b, dofs_local, values=None, diag: float = 1.0)
         x = A.createVecRight()
         x.array[dofs] = values[keep][idx]
     A.zeroRowsColumnsLocal(dofs, diag, x, b)
+    if x is not None:
+        x.destroy()  # (petsc4py 3.18 does not free a Vec that Python drops: see add_abs_diagonal)
     if b is not None:
         if x is None:
             b.array[dofs] = 0.0
         b.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+
+
+def add_abs_diagonal(A: PETSc.Mat, mu: float, work: PETSc.Vec) -> None:
+    """A ← A + mu·|diag A| in place (Levenberg–Marquardt damping), on an assembled A.
+
+    work: a Vec of A's row layout (``A.createVecLeft()``), reused from call to call: Debian's petsc4py 3.18
+    does not free the memory of a Vec that Python drops without ``destroy()`` (a temporary diagonal per
+    damped Newton iteration leaked 16 bytes × n_dofs, 2.9 MB per iteration at 180 000 DOFs)."""
+    A.getDiagonal(work)
+    d = work.array
+    d += mu * np.abs(d)
+    A.setDiagonal(work)
 
 
 def to_global_array(layout: DofLayout, vec: PETSc.Vec) -> np.ndarray:

@@ -60,6 +60,7 @@ class Problem:
         self.A = assembly.create_matrix(self.layout)
         self.b = assembly.create_vector(self.layout)
         self.x = self.b.duplicate()
+        self._diagonal = self.A.createVecLeft()  # work Vec of damp()
         self.ksp = _direct_solver(comm, self.A, prefix)
         self._setup_constraints()
         self._moment_rank = self._moment_ranks()
@@ -337,6 +338,14 @@ class Problem:
         self.timings["solve"] += time.perf_counter() - t0
         self.timings["solves"] += 1
         return du
+
+    def damp(self, mu):
+        """Levenberg–Marquardt damping of the tangent held (that of the last order-2 :meth:`evaluate`, before
+        :meth:`solve_linear` applies the constraints): A ← A + μ|diag A|, positive definite for a large
+        enough μ where A is not."""
+        if getattr(self, "_bc_applied", True):
+            raise RuntimeError("damp needs the tangent of an order-2 evaluate() not yet used by solve_linear()")
+        assembly.add_abs_diagonal(self.A, mu, self._diagonal)
 
     def tangent_times(self, v):
         """A v (n_dofs,) for a DOF vector v (n_dofs,), with A the tangent of the last order-2

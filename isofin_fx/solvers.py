@@ -219,12 +219,8 @@ def _update(problem, U, lam, out, opt, t, state):
     """Newton update from the tangent held by ``problem`` (that of U, BCs not applied yet), with the
     Levenberg–Marquardt energy safeguard if ``opt.damping``."""
     while True:
-        if state["mu"] > 0:  # A + μ|diag A|: positive definite for a large enough μ, even where A is not
-            d = problem.A.getDiagonal()
-            a = d.copy()
-            a.abs()
-            d.axpy(state["mu"], a)
-            problem.A.setDiagonal(d)
+        if state["mu"] > 0:
+            problem.damp(state["mu"])
         t0 = time.perf_counter()
         du = problem.solve_linear(-out["residual"])
         t["solve"] += time.perf_counter() - t0

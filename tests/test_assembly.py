@@ -182,3 +182,30 @@ def test_mpi_two_ranks_match_serial(tmp_path):
     for key in ("norm_A", "norm_A_bc", "rhs", "Ax", "sol"):
         ref = np.linalg.norm(one[key])
         assert np.linalg.norm(two[key] - one[key]) <= 1e-12 * ref, key
+
+
+def _rss_mb():
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS")) / 1024
+
+
+def test_abs_diagonal_damping_adds_mu_abs_diag_and_keeps_no_memory():
+    """Levenberg–Marquardt damping A + μ|diag A| on a 200 000 × 200 000 matrix with diagonal entries of both
+    signs: the diagonal becomes d + μ|d| exactly (numpy, independently; off-diagonal entries unchanged), and
+    200 damped calls grow the resident memory by less than 16 MB — a temporary Vec per call, which Debian's
+    petsc4py 3.18 never frees, would take 200 × 1.6 MB (measured: +0.0 MB with the reused work Vec,
+    +153 MB per 100 calls of ``A.getDiagonal()``)."""
+    n, mu = 200_000, 0.37
+    d = np.random.default_rng(3).uniform(-2, 2, n)
+    csr = sps.csr_matrix(sps.diags(d) + sps.csr_matrix(([5.0], ([0], [1])), shape=(n, n)))
+    A = PETSc.Mat().createAIJ([n, n], csr=(csr.indptr.astype(PETSc.IntType), csr.indices.astype(PETSc.IntType),
+                                         csr.data), comm=PETSc.COMM_SELF)
+    A.assemble()
+    work = A.createVecLeft()
+    asm.add_abs_diagonal(A, mu, work)
+    assert np.array_equal(A.getDiagonal(work).array, d + mu * np.abs(d))
+    assert A.getValue(0, 1) == 5.0
+    r0 = _rss_mb()
+    for _ in range(200):
+        asm.add_abs_diagonal(A, 1e-12, work)
+    assert _rss_mb() - r0 < 16.0

@@ -111,15 +111,20 @@ def test_undulated_linear_slope_matches_reaction_differences():
     assert k == pytest.approx((F[0] - F[1]) / (2e-4 * mat.E * sec.A), rel=1e-5)
 
 
-def test_tangent_times_needs_an_unconstrained_tangent():
-    """tangent_times before any evaluate, or after solve_linear applied the constraints: RuntimeError."""
+def test_tangent_times_and_damp_need_an_unconstrained_tangent():
+    """tangent_times and damp before any evaluate, or after solve_linear applied the constraints:
+    RuntimeError."""
     pb = Problem(B.mainspring_scene(degree=2, n_elements=2))
     with pytest.raises(RuntimeError, match="tangent_times"):
         pb.tangent_times(np.zeros(pb.n_dofs))
+    with pytest.raises(RuntimeError, match="damp needs"):
+        pb.damp(1.0)
     out = pb.evaluate(np.zeros((pb.n_nodes, 4)), 1.0, order=2)
     pb.solve_linear(-out["residual"])
     with pytest.raises(RuntimeError, match="tangent_times"):
         pb.tangent_times(np.zeros(pb.n_dofs))
+    with pytest.raises(RuntimeError, match="damp needs"):
+        pb.damp(1.0)
     assert pb.timings["solves"] == 1
 
 
