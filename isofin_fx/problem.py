@@ -6,6 +6,7 @@ Each rank evaluates the elements it owns (see :mod:`isofin_fx.assembly`), residu
 and the tangent is a distributed PETSc BAIJ matrix with one sparsity pattern for the whole run.
 """
 import time
+import weakref
 
 import numpy as np
 from mpi4py import MPI
@@ -34,6 +35,11 @@ class Problem:
     :meth:`evaluate`), ``assembly`` (the rest of :meth:`evaluate`: residual and tangent assembly, end
     moments) and ``solve`` (:meth:`solve_linear`: constraints, factorisation, solve); ``solves`` counts
     the linear solves (Newton iterations, failed attempts included).
+
+    The PETSc objects (tangent, vectors, the MUMPS factors) are freed by :meth:`close` (collective), at the
+    end of a ``with Problem(...) as problem:`` block, or, on one process, when the Problem is
+    garbage-collected: Debian's petsc4py 3.18 frees no PETSc object that Python drops (each Problem of a
+    300-fibre network kept 22 MB), and under MPI freeing is collective, so there it is left to ``close``.
     """
 
     def __init__(self, scene, effects=None, n_gauss=None, comm=MPI.COMM_WORLD, prefix="isofin_"):
@@ -62,6 +68,11 @@ class Problem:
         self.x = self.b.duplicate()
         self._diagonal = self.A.createVecLeft()  # work Vec of damp()
         self.ksp = _direct_solver(comm, self.A, prefix)
+        self._petsc = (self.ksp, self.A, self.b, self.x, self._diagonal)
+        self._finalizer = weakref.finalize(self, _destroy, self._petsc) if comm.size == 1 else None
+        if self._finalizer is not None:
+            self._finalizer.atexit = False
+        self.closed = False
         self._setup_constraints()
         self._moment_rank = self._moment_ranks()
         self._buffers = [dict(Ke=np.zeros((g.cells.shape[0],) + (self.bs * g.cells.shape[1],) * 2),
@@ -181,6 +192,8 @@ class Problem:
         ``f_abs`` (sum of absolute element contributions: a round-off scale), ``load_norm`` (‖loads at λ‖₂), and, for order 2, the tangent
         assembled into ``self.A`` (constraints not yet applied).
         """
+        if self.closed:
+            raise RuntimeError("the Problem is closed (its PETSc objects are freed)")
         t_start = time.perf_counter()
         t_kernel = 0.0
         X = self.scene.model.X
@@ -339,6 +352,21 @@ class Problem:
         self.timings["solves"] += 1
         return du
 
+    def close(self):
+        """Free the PETSc objects (tangent, vectors, MUMPS factors) now; collective.  The Problem cannot
+        evaluate or solve afterwards."""
+        if self._finalizer is not None:
+            self._finalizer()  # (runs once)
+        else:
+            _destroy(self._petsc)
+        self.closed = True
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
     def damp(self, mu):
         """Levenberg–Marquardt damping of the tangent held (that of the last order-2 :meth:`evaluate`, before
         :meth:`solve_linear` applies the constraints): A ← A + μ|diag A|, positive definite for a large
@@ -489,6 +517,12 @@ class Problem:
     def energy_by_role(self, energy):
         """{role: {"membrane", "bending", "torsion"}} from the (len(ROLES), 3) array of :meth:`evaluate`."""
         return {r: dict(zip(("membrane", "bending", "torsion"), energy[i].tolist())) for i, r in enumerate(ROLES)}
+
+
+def _destroy(objs):
+    """Destroy petsc4py objects (KSP first: it holds the factors and a reference to the matrix)."""
+    for o in objs:
+        o.destroy()
 
 
 def _direct_solver(comm, A, prefix):
