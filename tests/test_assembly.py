@@ -10,6 +10,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from isofin_fx import assembly as asm
+from malloc_in_use import malloc_in_use_mb
 from mpi_launch import run_mpi
 
 HERE = Path(__file__).resolve().parent
@@ -184,17 +185,12 @@ def test_mpi_two_ranks_match_serial(tmp_path):
         assert np.linalg.norm(two[key] - one[key]) <= 1e-12 * ref, key
 
 
-def _rss_mb():
-    with open("/proc/self/status") as f:
-        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS")) / 1024
-
-
 def test_abs_diagonal_damping_adds_mu_abs_diag_and_keeps_no_memory():
     """Levenberg–Marquardt damping A + μ|diag A| on a 200 000 × 200 000 matrix with diagonal entries of both
     signs: the diagonal becomes d + μ|d| exactly (numpy, independently; off-diagonal entries unchanged), and
-    200 damped calls grow the resident memory by less than 16 MB — a temporary Vec per call, which Debian's
-    petsc4py 3.18 never frees, would take 200 × 1.6 MB (measured: +0.0 MB with the reused work Vec,
-    +153 MB per 100 calls of ``A.getDiagonal()``)."""
+    200 damped calls leave less than 1.6 MB (one Vec) more allocated on the C heap — a temporary Vec per call,
+    which Debian's petsc4py 3.18 never frees, would take 200 × 1.6 MB (measured: 0.0 MB with the reused work
+    Vec, 153 MB per 100 calls of ``A.getDiagonal()``)."""
     n, mu = 200_000, 0.37
     d = np.random.default_rng(3).uniform(-2, 2, n)
     csr = sps.csr_matrix(sps.diags(d) + sps.csr_matrix(([5.0], ([0], [1])), shape=(n, n)))
@@ -205,7 +201,7 @@ def test_abs_diagonal_damping_adds_mu_abs_diag_and_keeps_no_memory():
     asm.add_abs_diagonal(A, mu, work)
     assert np.array_equal(A.getDiagonal(work).array, d + mu * np.abs(d))
     assert A.getValue(0, 1) == 5.0
-    r0 = _rss_mb()
+    m0 = malloc_in_use_mb()
     for _ in range(200):
         asm.add_abs_diagonal(A, 1e-12, work)
-    assert _rss_mb() - r0 < 16.0
+    assert malloc_in_use_mb() - m0 < n * 8 / 2 ** 20

@@ -19,6 +19,7 @@ error that floors the convergence (last test).
 """
 import numpy as np
 import pytest
+from malloc_in_use import malloc_in_use_mb
 
 from isofin_fx import benchmarks as B
 from isofin_fx import study
@@ -128,17 +129,11 @@ def test_tangent_times_and_damp_need_an_unconstrained_tangent():
     assert pb.timings["solves"] == 1
 
 
-def _rss_mb():
-    with open("/proc/self/status") as f:
-        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS")) / 1024
-
-
 def test_dropped_and_closed_problems_free_their_petsc_memory():
-    """The first Problem of a 5000-element beam, evaluated and factorised, grows the resident memory by Δ
-    (tangent, vectors, MUMPS factors, buffers; measured 17 MB).  It and eleven more, dropped or closed in turn,
-    grow it by less than 3Δ in all (measured 29 MB, flat after the third: the memory is reused; Debian's
-    petsc4py 3.18 frees nothing Python drops, so before each kept its PETSc part, ~12Δ in all); a closed
-    Problem refuses to evaluate."""
+    """A Problem of a 5000-element beam, evaluated and factorised, holds Δ = 25 MB of C heap (tangent,
+    vectors, MUMPS factors, buffers; ``malloc_in_use_mb``).  Dropped or closed, each of four such Problems
+    leaves less than 1 % of Δ allocated (measured ≤ 0.07 MB; Debian's petsc4py 3.18 frees nothing Python
+    drops, so before, each left its PETSc part, 9.7 MB); a closed Problem refuses to evaluate."""
     def factorised(scene):
         pb = Problem(scene)
         pb.solve_linear(-pb.evaluate(np.zeros((pb.n_nodes, 4)), 1.0, order=2)["residual"])
@@ -146,17 +141,14 @@ def test_dropped_and_closed_problems_free_their_petsc_memory():
 
     factorised(B.mainspring_scene(degree=3, n_elements=10)).close()  # (numba, MUMPS and PETSc set-up)
     scene = B.mainspring_scene(degree=3, n_elements=5000)
-    r0 = _rss_mb()
-    first = factorised(scene)
-    delta = _rss_mb() - r0
-    assert delta > 5.0
-    first.close()
-    for k in range(11):
+    for k in range(4):
+        m0 = malloc_in_use_mb()
         pb = factorised(scene)
+        delta = malloc_in_use_mb() - m0
         if k % 2:
             pb.close()
         del pb
-    assert _rss_mb() - r0 < 3 * delta
+        assert delta > 10.0 and malloc_in_use_mb() - m0 < 0.01 * delta, k
     with Problem(scene) as pb:
         pass
     with pytest.raises(RuntimeError, match="closed"):
