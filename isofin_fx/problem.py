@@ -192,8 +192,7 @@ class Problem:
         ``f_abs`` (sum of absolute element contributions: a round-off scale), ``load_norm`` (‖loads at λ‖₂), and, for order 2, the tangent
         assembled into ``self.A`` (constraints not yet applied).
         """
-        if self.closed:
-            raise RuntimeError("the Problem is closed (its PETSc objects are freed)")
+        self._check_open()
         t_start = time.perf_counter()
         t_kernel = 0.0
         X = self.scene.model.X
@@ -324,6 +323,7 @@ class Problem:
         Constraints are applied symmetrically (rows and columns zeroed, unit diagonal) before the solve.
         Returns du (n_dofs,) on every rank.
         """
+        self._check_open()
         t0 = time.perf_counter()
         r = rhs.copy()
         r[self.fixed] = 0.0
@@ -360,6 +360,10 @@ class Problem:
         else:
             _destroy(self._petsc)
         self.closed = True
+
+    def _check_open(self):
+        if self.closed:
+            raise RuntimeError("the Problem is closed (its PETSc objects are freed)")
 
     def __enter__(self):
         return self

@@ -133,7 +133,7 @@ def test_dropped_and_closed_problems_free_their_petsc_memory():
     """A Problem of a 5000-element beam, evaluated and factorised, holds Δ = 25 MB of C heap (tangent,
     vectors, MUMPS factors, buffers; ``malloc_in_use_mb``).  Dropped or closed, each of four such Problems
     leaves less than 1 % of Δ allocated (measured ≤ 0.07 MB; Debian's petsc4py 3.18 frees nothing Python
-    drops, so before, each left its PETSc part, 9.7 MB); a closed Problem refuses to evaluate."""
+    drops, so before, each left its PETSc part, 9.7 MB); a closed Problem refuses to evaluate or solve."""
     def factorised(scene):
         pb = Problem(scene)
         pb.solve_linear(-pb.evaluate(np.zeros((pb.n_nodes, 4)), 1.0, order=2)["residual"])
@@ -153,6 +153,8 @@ def test_dropped_and_closed_problems_free_their_petsc_memory():
         pass
     with pytest.raises(RuntimeError, match="closed"):
         pb.evaluate(np.zeros((pb.n_nodes, 4)), 1.0)
+    with pytest.raises(RuntimeError, match="closed"):
+        pb.solve_linear(np.zeros(pb.n_dofs))
 
 
 def test_fit_rate_and_cheapest():
