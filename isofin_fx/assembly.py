@@ -270,23 +270,34 @@ def apply_dirichlet(A: PETSc.Mat, b, dofs_local, values=None, diag: float = 1.0)
         x.array[dofs] = values[keep][idx]
     A.zeroRowsColumnsLocal(dofs, diag, x, b)
     if x is not None:
-        x.destroy()  # (petsc4py 3.18 does not free a Vec that Python drops: see add_abs_diagonal)
+        x.destroy()  # (petsc4py 3.18 does not free a Vec that Python drops: see damp_diagonal)
     if b is not None:
         if x is None:
             b.array[dofs] = 0.0
         b.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
 
 
-def add_abs_diagonal(A: PETSc.Mat, mu: float, work: PETSc.Vec) -> None:
-    """A ← A + mu·|diag A| in place (Levenberg–Marquardt damping), on an assembled A.
+def damp_diagonal(A: PETSc.Mat, diagonal: np.ndarray, mu: float, work: PETSc.Vec, unit=()) -> None:
+    """diag A ← diagonal + mu·|diagonal| in place (Levenberg–Marquardt damping), on an assembled A.
 
+    diagonal: (n_local_rows,) the undamped diagonal (:func:`get_diagonal`), so that A can be damped again
+    with another mu without being re-assembled; unit: local rows whose diagonal is set to 1 instead (the
+    constrained DOFs after :func:`apply_dirichlet`).
     work: a Vec of A's row layout (``A.createVecLeft()``), reused from call to call: Debian's petsc4py 3.18
     does not free the memory of a Vec that Python drops without ``destroy()`` (a temporary diagonal per
     damped Newton iteration leaked 16 bytes × n_dofs, 2.9 MB per iteration at 180 000 DOFs)."""
-    A.getDiagonal(work)
     d = work.array
-    d += mu * np.abs(d)
+    np.multiply(np.abs(diagonal), mu, out=d)
+    d += diagonal
+    d[np.asarray(unit, dtype=np.int64)] = 1.0
     A.setDiagonal(work)
+
+
+def get_diagonal(A: PETSc.Mat, work: PETSc.Vec) -> np.ndarray:
+    """(n_local_rows,) copy of the diagonal of an assembled A, through the reused Vec work (see
+    :func:`damp_diagonal`)."""
+    A.getDiagonal(work)
+    return work.array.copy()
 
 
 def to_global_array(layout: DofLayout, vec: PETSc.Vec) -> np.ndarray:

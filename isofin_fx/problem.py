@@ -248,7 +248,8 @@ class Problem:
             for i, H_ in enumerate(moment_blocks):
                 self._add_moment_tangent(i, H_)
             assembly.finish_matrix(self.A)
-            self._bc_applied = False
+            self._bc_applied = self._factored = False
+            self._undamped = None  # diagonal saved by damp()
         self.timings["kernel"] += t_kernel
         self.timings["evaluations"] += 1
         self.timings["assembly"] += time.perf_counter() - t_start - t_kernel
@@ -328,15 +329,17 @@ class Problem:
         r = rhs.copy()
         r[self.fixed] = 0.0
         assembly.from_global_array(self.layout, r, self.b)
-        if not self._bc_applied:  # once per tangent, so that several right-hand sides share a factorisation
-            assembly.apply_dirichlet(self.A, self.b, self._fixed_local())
+        if not self._factored:  # once per tangent, so that several right-hand sides share a factorisation
+            if not self._bc_applied:
+                assembly.apply_dirichlet(self.A, self.b, self._fixed_local())
+                self._bc_applied = True
             self.ksp.setOperators(self.A)
             try:
                 self.ksp.setUp()  # the factorisation
             except PETSc.Error as err:
                 raise FloatingPointError(f"factorisation of the tangent failed ({err}); the tangent is probably "
                                          "singular: check that every rigid-body mode is supported") from err
-            self._bc_applied = True
+            self._factored = True
             self.timings["factor"] += time.perf_counter() - t0
             self.timings["factorisations"] += 1
         self.ksp.solve(self.b, self.x)
@@ -372,12 +375,21 @@ class Problem:
         self.close()
 
     def damp(self, mu):
-        """Levenberg–Marquardt damping of the tangent held (that of the last order-2 :meth:`evaluate`, before
-        :meth:`solve_linear` applies the constraints): A ← A + μ|diag A|, positive definite for a large
-        enough μ where A is not."""
-        if getattr(self, "_bc_applied", True):
-            raise RuntimeError("damp needs the tangent of an order-2 evaluate() not yet used by solve_linear()")
-        assembly.add_abs_diagonal(self.A, mu, self._diagonal)
+        """Levenberg–Marquardt damping of the tangent held (that of the last order-2 :meth:`evaluate`):
+        A ← A + μ|diag A|, positive definite for a large enough μ where A is not.
+
+        It may be called again after :meth:`solve_linear` with another μ (after a rejected update): the
+        diagonal is then set from the undamped one saved at the first call, the constraints stay applied
+        (unit diagonal), and the next solve refactorises — the same matrix as re-evaluating and damping, at
+        the cost of a factorisation only."""
+        self._check_open()
+        if not hasattr(self, "_bc_applied"):
+            raise RuntimeError("damp needs the tangent of an order-2 evaluate()")
+        if self._undamped is None:  # (the constraints leave the free DOFs' diagonal as assembled)
+            self._undamped = assembly.get_diagonal(self.A, self._diagonal)
+        unit = self._fixed_local() if self._bc_applied else ()
+        assembly.damp_diagonal(self.A, self._undamped, mu, self._diagonal, unit)
+        self._factored = False
 
     def tangent_times(self, v):
         """A v (n_dofs,) for a DOF vector v (n_dofs,), with A the tangent of the last order-2

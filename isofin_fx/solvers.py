@@ -240,9 +240,6 @@ def _update(problem, U, lam, out, opt, t, state):
         state["mu"] = 1e-4 if state["mu"] == 0 else 10 * state["mu"]
         if state["mu"] > 1e6:
             raise FloatingPointError("no energy-decreasing update (damping μ > 1e6)")
-        t0 = time.perf_counter()
-        problem.evaluate(U, lam, order=2, mip=opt.tangent == "mip")  # fresh tangent (BCs were applied)
-        t["kernel_assembly"] += time.perf_counter() - t0
 
 
 def _tries(opt, jump=False):
