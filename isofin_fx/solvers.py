@@ -271,7 +271,8 @@ def newton(problem, U0, lam, opt, U_prev=None, history=None):
     Returns (U, out, iterations, residual norms, timings) — ``timings["criterion"]`` names the test that
     ended the iterations — or raises FloatingPointError (divergence, NaN, no convergence).  The residual
     norms are appended to ``history`` (a list, if given) as they are computed, so that they are known when
-    the iterations fail.
+    the iterations fail; the last is that of the state returned (for a fallback acceptance the accepted
+    iterate's, appended again after the try's last: the CSV's ``residual`` is the step's last norm).
     """
     U = problem.impose(U0, lam)
     U_prev = U0 if U_prev is None else U_prev
@@ -340,7 +341,9 @@ def newton(problem, U0, lam, opt, U_prev=None, history=None):
                 hist.append(float(np.linalg.norm(out["residual"][problem.free])))
                 return done(U, out, it + 1, "energy")
     if opt.fallback is not None and best[0] <= opt.fallback:
-        return done(best[1], best[2], len(hist) - 1, "fallback")
+        its = len(hist) - 1
+        hist.append(float(np.linalg.norm(best[2]["residual"][problem.free])))  # the accepted iterate's, last
+        return done(best[1], best[2], its, "fallback")
     raise FloatingPointError(f"no convergence in {len(hist) - 1} iterations (residuals "
                              f"{['%.2e' % h for h in hist[-3:]]}"
                              + (f", noise {noise:.2e})" if noise is not None else ")"))

@@ -175,7 +175,8 @@ def test_fallback_stall_ends_a_try_that_no_longer_gains():
     iterate ("fallback"), which is the equilibrium of the default one-step solve to 1e-10; without, it wanders
     on for 30 iterations or more (to ``max_iter`` = 40 on one machine; on another to iteration 39, where a noise
     iterate fell below the tight test's round-off floor: rounding decides); with ``fallback=None`` there is
-    nothing to accept: it fails, or ends at such a noise iterate."""
+    nothing to accept: it fails, or ends at such a noise iterate.  A fallback step's residual history ends
+    with the accepted iterate's norm (the CSV's ``residual``), exactly one of the try's."""
     from isofin_fx.solvers import newton
 
     scene = B.bend45_scene()
@@ -188,6 +189,9 @@ def test_fallback_stall_ends_a_try_that_no_longer_gains():
         assert floor >= 10
         if stall:
             assert t["criterion"] == "fallback" and floor + 3 <= its < 30
+            # the history ends with the accepted iterate's residual (not the last iterate's)
+            assert hist[-1] == np.linalg.norm(out["residual"][pb.free]) and hist[-1] in hist[:-1]
+            assert len(hist) == its + 2
         else:  # until a noise iterate dips below the round-off floor of the tight test, or the limits
             assert t["criterion"] in ("fallback", "tight") and its >= 30
         assert np.abs(U - ref).max() <= 1e-10 * np.abs(ref).max()
