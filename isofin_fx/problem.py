@@ -383,6 +383,8 @@ class Problem:
         (unit diagonal), and the next solve refactorises — the same matrix as re-evaluating and damping, at
         the cost of a factorisation only."""
         self._check_open()
+        if not (np.isfinite(mu) and mu >= 0):
+            raise ValueError(f"damping mu must be a finite number >= 0, got {mu!r}")
         if not hasattr(self, "_bc_applied"):
             raise RuntimeError("damp needs the tangent of an order-2 evaluate()")
         if self._undamped is None:  # (the constraints leave the free DOFs' diagonal as assembled)

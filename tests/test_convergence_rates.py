@@ -132,7 +132,7 @@ def test_damping_again_after_a_solve_equals_a_fresh_tangent_damped():
     from the saved undamped one with the constraints kept, and the next solve refactorises.  The update
     equals that of a freshly evaluated tangent damped with μ₂ to 1e-14 relative (the same matrix; measured:
     identical), differs from the μ₁ update (by 1e-3 relative at least), and costs one factorisation, not an
-    evaluation."""
+    evaluation; a negative or NaN μ: ValueError."""
     pb = Problem(B.mainspring_scene(degree=3, n_elements=8))
     U = np.random.default_rng(5).normal(0.0, 1e-3, (pb.n_nodes, 4))
     out = pb.evaluate(U, 1.0, order=2)
@@ -147,6 +147,9 @@ def test_damping_again_after_a_solve_equals_a_fresh_tangent_damped():
     assert np.linalg.norm(du2 - fresh) <= 1e-14 * np.linalg.norm(fresh)
     assert np.linalg.norm(du2 - du1) >= 1e-3 * np.linalg.norm(du1)
     assert (evaluations, pb.timings["factorisations"]) == (1, 3)
+    for bad in (-1.0, np.nan):
+        with pytest.raises(ValueError, match="damping mu"):
+            pb.damp(bad)
     pb.close()
     with pytest.raises(RuntimeError, match="closed"):
         pb.damp(1.0)
