@@ -87,10 +87,14 @@ class NewtonOptions:
     converges, but one beyond it lands on the branch the structure snaps to (the quasi-static response
     jumps, as in experiments).  Such steps are marked " (jump)" in ``timings["criterion"]``.
     ``jump_damped``: the last try of each jump (after those of :func:`_step`) is Newton with the exact tangent
-    and ``damping``, for at most this many iterations, without stall limit or fallback acceptance (the energy
-    falls while the residual does not; an iterate in mid-snap is no equilibrium): from the pre-snap state it
+    and ``damping``, for at most this many iterations, without stall limit: from the pre-snap state it
     follows the energy down through the snap to the branch beyond, where Newton from that state misses it
-    (marked " (damped retry)").
+    (marked " (damped retry)").  It is not ended by the fallback acceptance (the energy falls while the
+    residual does not; an iterate in mid-snap is no equilibrium), but when all its iterations have passed,
+    its best iterate, if within ``fallback``, is held as the last resort: only when the step would otherwise
+    stop the run (every jump and cut-back failed) is the best of those held since the last converged step
+    taken, marked "fallback (damped retry) (jump)".  (At folds of large networks the damped tries can cycle
+    for all their iterations through iterates as close to equilibrium as the fallback steps around them.)
     """
 
     rtol: float = 1e-10
@@ -205,6 +209,11 @@ def _converged(problem, out, du, U, U_prev, lam, it, opt):
     return np.abs(ri).max() / max(np.linalg.norm(fi), 1e-300) < 5e-3 and dd / max(dU, 1e-300) < 1e-2
 
 
+def _fallback_ratio(problem, out):
+    """The fallback's measure of an iterate: max|R_free| / ‖f_int‖₂ (the reference code's residual ratio)."""
+    return float(np.abs(out["residual"][problem.free]).max(initial=0.0)) / max(np.linalg.norm(out["f_int"]), 1e-300)
+
+
 def _noise(problem, U, lam, out):
     """‖ΔR_free‖ under a random 1-ulp relative perturbation of the current coordinates (translations)."""
     X = problem.scene.model.X
@@ -250,7 +259,7 @@ def _tries(opt, jump=False):
         tries.append((replace(exact, line_search=True), " (line-search retry)"))
     if jump and opt.jump_damped:
         tries.append((replace(exact, line_search=False, damping=True, max_iter=opt.jump_damped,
-                              stall=opt.jump_damped, fallback=None, fallback_stall=None), " (damped retry)"))
+                              stall=opt.jump_damped, fallback_stall=None), " (damped retry)"))
     return tries
 
 
@@ -303,7 +312,7 @@ def newton(problem, U0, lam, opt, U_prev=None, history=None):
         if not np.isfinite(rn):
             raise FloatingPointError("residual is NaN/inf")
         hist.append(rn)
-        ratio = float(np.abs(rfree).max(initial=0.0)) / max(np.linalg.norm(out["f_int"]), 1e-300)
+        ratio = _fallback_ratio(problem, out)
         if ratio < 0.5 * best[0]:
             last_gain = it
         if ratio < best[0]:
@@ -349,12 +358,14 @@ def newton(problem, U0, lam, opt, U_prev=None, history=None):
                              + (f", noise {noise:.2e})" if noise is not None else ")"))
 
 
-def _step(problem, guess, lam, opt, U_start, attempt, first=0, jump=False, failed=None):
+def _step(problem, guess, lam, opt, U_start, attempt, first=0, jump=False, failed=None, reserve=None):
     """Newton at λ from ``guess``, then the retries ``opt`` asks for: the exact tangent after a failure with
     the mixed-point one (its stresses can overshoot after a large first update), then the exact tangent with
     a line search (``line_search="retry"``), and for a ``jump`` damped Newton (``opt.jump_damped``).
     ``first`` > 0 (:func:`solve`: the try that converged the last hard step) goes first; if it ends only by the fallback acceptance, the others follow in their order and its
-    fallback is taken only if they all fail.  ``attempt`` collects the residual norms of the last try,
+    fallback is taken only if they all fail.  The damped try counts as failed when it ends by the fallback;
+    its result is then appended to ``reserve`` (a list, if given) as (fallback ratio, newton's tuple, index of
+    the try, λ, index of its entry in ``failed``).  ``attempt`` collects the residual norms of the last try,
     ``failed`` (a list, if given) (iterations, seconds) of every try that failed.
     Returns (newton's tuple with its criterion labelled with the retry, index of the try) or raises the last
     FloatingPointError."""
@@ -367,12 +378,20 @@ def _step(problem, guess, lam, opt, U_start, attempt, first=0, jump=False, faile
             problem.reset_linearisation()
             attempt.clear()
         o, label = tries[k]
-        t0 = time.perf_counter()
+        t0, its = time.perf_counter(), None
         try:
             result = newton(problem, guess, lam, o, U_start, history=attempt)
+            if jump and opt.jump_damped and k == len(tries) - 1 and result[4]["criterion"] == "fallback":
+                ratio, its = _fallback_ratio(problem, result[1]), result[2]
+                if reserve is not None:
+                    tim = {**result[4], "criterion": "fallback" + label}
+                    reserve.append((ratio, (*result[:3], list(result[3]), tim), k, lam,
+                                    len(failed) if failed is not None else None))
+                raise FloatingPointError(f"no convergence in {its} iterations of the damped retry (its best "
+                                         f"iterate, residual ratio {ratio:.2e}, held as the last resort)")
         except FloatingPointError:
             if failed is not None:
-                failed.append((max(len(attempt) - 1, 0), time.perf_counter() - t0))
+                failed.append((max(len(attempt) - 1, 0) if its is None else its, time.perf_counter() - t0))
             if n < len(order) - 1:
                 continue
             if held is None:
@@ -472,6 +491,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
     dl_max = span / n_steps
     dl, lam, cuts, crawling, attempts, jumps, n_jumps = dl_max, results[-1].lam, 0, 0, [], None, 0
     failed = []  # (iterations, seconds) of the tries that failed since the last converged step
+    reserve = []  # the damped tries' fallback iterates since then (_step), the last resort
     resume = tried = None  # the increment to go on with if no jump passes; the λ the jumps were tried from
     if len(results) > 1:  # a restart regrows the last increment as the uninterrupted run does
         dl = np.sign(span) * min(abs(results[-1].lam - results[-2].lam) * opt.growth, abs(dl_max))
@@ -488,7 +508,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
         attempt = []
         try:
             (Un, out, its, hist, tim), k = _step(problem, guess, lam + step, opt, U_start, attempt, first,
-                                                 jumps is not None, failed)
+                                                 jumps is not None, failed, reserve)
         except FloatingPointError as err:
             problem.reset_linearisation()
             attempts.append(dict(attempted_lambda=lam + step, error=str(err), residuals=attempt))
@@ -511,18 +531,23 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
                         and abs(dl) / 2 > 1e-9 * abs(dl_max):  # (a jump tried it)
                     dl, cuts = dl / 2, cuts + 1
                 continue
-            report = dict(last_converged_lambda=lam, last_converged_step=results[-1].step,
-                          attempted_lambda=lam + step, error=str(err), cut_backs=max(cuts - 1, 0),
-                          jumps=n_jumps, residuals=attempt, attempts=attempts,
-                          suggestion="use more load steps, displacement or arc-length control, "
-                                     "or check supports (a free rigid-body mode makes the tangent singular)")
-            raise ConvergenceError(f"step to lambda={lam + step:.6g} failed after {max(cuts - 1, 0)} cut-backs"
-                                   + (f" and {n_jumps} jumps" if n_jumps else "") + f": {err}",
-                                   report) from err
+            if not reserve:
+                report = dict(last_converged_lambda=lam, last_converged_step=results[-1].step,
+                              attempted_lambda=lam + step, error=str(err), cut_backs=max(cuts - 1, 0),
+                              jumps=n_jumps, residuals=attempt, attempts=attempts,
+                              suggestion="use more load steps, displacement or arc-length control, "
+                                         "or check supports (a free rigid-body mode makes the tangent singular)")
+                raise ConvergenceError(f"step to lambda={lam + step:.6g} failed after {max(cuts - 1, 0)} cut-backs"
+                                       + (f" and {n_jumps} jumps" if n_jumps else "") + f": {err}",
+                                       report) from err
+            # the last resort: the damped jump whose best iterate came closest to equilibrium
+            _, (Un, out, its, hist, tim), k, lam_r, entry = min(reserve, key=lambda r: r[0])
+            step, jumps = lam_r - lam, []
+            t0 = time.perf_counter() - failed.pop(entry)[1]  # (its try no longer counts as failed)
         lam += step
         tim.update(retry=k, failed_tries=len(failed), failed_iterations=sum(f[0] for f in failed),
                    failed_seconds=sum(f[1] for f in failed))
-        cuts, attempts, n_jumps, failed = 0, [], 0, []
+        cuts, attempts, n_jumps, failed, reserve = 0, [], 0, [], []
         if jumps is not None:
             tim["criterion"] += " (jump)"
         crawling = crawling + 1 if abs(step) < 1e-2 * abs(dl_max) else 0

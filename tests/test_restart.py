@@ -504,6 +504,34 @@ def test_a_damped_jump_lands_on_the_snapped_branch_where_the_plain_jumps_fail():
     assert np.abs(res[-1].U - ref[-1].U).max() <= 1e-9 * abs(ref[-1].U[crown, 1])
 
 
+def test_a_damped_jump_that_only_comes_close_is_the_last_resort_before_the_run_stops():
+    """The truss loaded in one step to λ = 0.2 (below its limit point), each plain try held to one Newton
+    iteration (best residual ratio max|R_free|/‖f_int‖ 2.4e-2), one jump of the nominal increment whose damped
+    retry has three iterations (best ratio 1.35e-4, not converged): with ``fallback=1e-5`` the run stops after
+    the jump, as without the last resort; with ``fallback=1e-3`` that best iterate is taken instead of stopping
+    (marked "fallback (damped retry) (jump)"), its ratio recomputed from the state is within 1e-3, its crown
+    displacement is the fully converged one (an independent one-step run to rtol 1e-14) to 1e-3 (measured
+    1.3e-4), and the damped try counts as the step's iterations, not as failed: with the two plain tries
+    that failed, 1 + 1 + 3 = 5 linear solves, the Problem's independent count (no energy-raising update)."""
+    scene = _shallow_truss(0.01)
+    crown = int(scene.model.patches[0].nodes[-1])
+    ref = solve(Problem(scene), n_steps=1, lam_end=0.2, options=NewtonOptions(rtol=1e-14))
+    held = dict(max_iter=1, max_cuts=0, jump=(1.0,), jump_damped=3)
+    with pytest.raises(ConvergenceError, match="no convergence in 3 iterations") as err:
+        solve(Problem(scene), n_steps=1, lam_end=0.2, options=NewtonOptions(**held, fallback=1e-5))
+    assert err.value.report["jumps"] == 1 and err.value.report["last_converged_lambda"] == 0.0
+    problem = Problem(scene)
+    res = solve(problem, n_steps=1, lam_end=0.2, options=NewtonOptions(**held, fallback=1e-3))
+    assert len(res) == 2 and res[1].lam == pytest.approx(0.2, rel=1e-14)
+    assert res[1].timings["criterion"] == "fallback (damped retry) (jump)" and res[1].iterations == 3
+    out = problem.evaluate(res[1].U, 0.2, order=1)
+    assert np.abs(out["residual"][problem.free]).max() <= 1e-3 * np.linalg.norm(out["f_int"])
+    assert res[1].residuals[-1] == pytest.approx(np.linalg.norm(out["residual"][problem.free]), rel=1e-9)
+    assert abs(res[1].U[crown, 1] - ref[1].U[crown, 1]) <= 1e-3 * abs(ref[1].U[crown, 1])
+    assert res[1].timings["failed_tries"] == 2 and res[1].timings["failed_iterations"] == 2
+    assert problem.timings["solves"] == 5
+
+
 def test_steps_count_the_tries_that_failed_on_the_way():
     """The run of the test above: the step that converges at 0.45625 comes after four failed attempts of one
     try each (0.55, the jump to 0.5, 0.475, 0.4625), which ``failed_tries`` counts; over the run, the converged
