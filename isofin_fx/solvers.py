@@ -449,7 +449,8 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
     most ``options.max_cuts`` times in a row and not below 1e-9 of the nominal increment; after a success the
     increment grows by ``options.growth`` up to the nominal one; the last step lands exactly on ``lam_end``.
     ``callback(result)`` is called with each converged :class:`StepResult` before the next step starts (write
-    results there).  When a step fails for good (after the jumps of ``options.jump``, if any),
+    results there).  When a step fails for good (after the jumps of ``options.jump``, if any, and no damped
+    jump held an iterate within the fallback: the last resort of ``options.jump_damped``),
     :class:`ConvergenceError` reports the last converged step and λ, the residual norms of the last attempt
     (``residuals``) and of every attempt (``attempts``), the cut-backs and jumps, and a ``suggestion``.
 

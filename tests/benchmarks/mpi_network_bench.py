@@ -58,4 +58,4 @@ if __name__ == "__main__":
     if sys.argv[5:] not in ([], ["restart"]):  # (anything else would start afresh over the checkpoint)
         sys.exit(f"the 5th argument may only be 'restart', got {sys.argv[5:]}")
     main(sys.argv[1], int(sys.argv[2]), *(int(a) for a in sys.argv[3:4]), *(float(a) for a in sys.argv[4:5]),
-         sys.argv[5:] == ["restart"])
+         restart=sys.argv[5:] == ["restart"])
