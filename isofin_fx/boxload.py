@@ -152,6 +152,7 @@ class BoxLoad:
 
 
 GRIPS = ("pin", "clamp")
+BALANCE_FLAG = 1e-4  # face balance above which a progress line shows it (the hard-case tests' bound)
 
 
 def _prescriptions(nm, mode, max_strain, grip="pin"):
@@ -513,7 +514,9 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
     the XDMF series ``out_dir/name.xdmf`` (every patch sampled at 8 segments per element; point fields
     displacement (3) and twist; cell fields role (0 beam, 1 fibre, 2 arc, 3 strip), fibre id, and the
     energy densities per reference length by term if ``energy_density``); a progress line per step goes to
-    ``stream`` (stdout) when ``progress`` (the failed tries before a step, if any; the steps a restart
+    ``stream`` (stdout) when ``progress`` (the failed tries before a step, if any; the face balance
+    ``balance_rel`` where it exceeds ``BALANCE_FLAG``, 1e-4 — the stresses of that step are uncertain at that
+    level, as after a fallback or a damped jump that ended by the noise criterion; the steps a restart
     replays are marked).  With ``out_dir=None`` nothing is written.
 
     ``restart=True`` continues the run whose checkpoint is in ``out_dir`` (killed, stopped by a failed step, or
@@ -607,6 +610,7 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
                   f"  its {res.iterations:2d}  {res.seconds:6.2f}s"
                   + (f"  (failed: {row['failed_tries']} tries, {row['failed_iterations']} its, "
                      f"{row['failed_seconds']:.1f}s)" if row["failed_tries"] else "")
+                  + (f"  (face balance {row['balance_rel']:.1e})" if row["balance_rel"] > BALANCE_FLAG else "")
                   + ("  (replayed from the checkpoint)" if replay else ""), file=stream, flush=True)
 
     for res in history:

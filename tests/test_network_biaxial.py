@@ -3,14 +3,15 @@ equilibrium, energy fractions, bridging fibres, biaxial runs of straight and und
 from __future__ import annotations
 
 import math
+from io import StringIO
 
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from isofin_fx.boxload import (FACES, MODES, box_scene, face_forces, face_nodes, run_box_test, transition_strain,
-                               unsupported_fibres)
+from isofin_fx.boxload import (BALANCE_FLAG, FACES, MODES, box_scene, face_forces, face_nodes, run_box_test,
+                               transition_strain, unsupported_fibres)
 from isofin_fx.io import read_csv
 from isofin_fx.junctions import Undulation, build_model
 from isofin_fx.network import FibreNetwork, load, load_mat, voronoi_network
@@ -208,6 +209,29 @@ def _independent_two_fibre_bridges(run):
                 if tips[a][1] != tips[b][1]:
                     out.add(tuple(sorted((int(tips[a][0]), int(tips[b][0])))))
     return out
+
+
+def test_progress_lines_show_the_face_balance_where_it_exceeds_the_flag():
+    """A 10-seed network (generator seed 3) under BIAX to 10 % in 5 increments with loose settings (4 Newton
+    iterations a try, fallback at a residual ratio of 0.2): its steps end with face balances from 1e-10 to 1e-1
+    (the loose fallback states); the progress line of a step shows "(face balance b)" exactly where the row's
+    ``balance_rel`` (from the face forces) exceeds ``BALANCE_FLAG`` = 1e-4, with b that value to the 2 digits
+    printed."""
+    nm = build_model(voronoi_network(10, 3), radius=1e-3, degree=3, h=0.1)
+    lines = StringIO()
+    run = run_box_test(nm, "BIAX", 0.1, 5, xdmf=False, stream=lines,
+                       options=NewtonOptions.for_networks(max_iter=4, fallback=0.2))
+    assert run.error is None and BALANCE_FLAG == 1e-4
+    steps = [ln for ln in lines.getvalue().splitlines() if " step " in ln]
+    assert len(steps) == len(run.rows)
+    flagged = 0
+    for ln, row in zip(steps, run.rows):
+        shown = ln.split("(face balance ")[1].split(")")[0] if "(face balance " in ln else None
+        assert (shown is not None) == (row["balance_rel"] > 1e-4), (ln, row["balance_rel"])
+        if shown is not None:
+            flagged += 1
+            assert float(shown) == pytest.approx(row["balance_rel"], rel=0.06)
+    assert 3 <= flagged <= len(run.rows) - 3  # both kinds of step occur
 
 
 def test_transition_strain():
