@@ -209,9 +209,9 @@ def _converged(problem, out, du, U, U_prev, lam, it, opt):
     return np.abs(ri).max() / max(np.linalg.norm(fi), 1e-300) < 5e-3 and dd / max(dU, 1e-300) < 1e-2
 
 
-def _fallback_ratio(problem, out):
+def _fallback_ratio(rfree, f_int):
     """The fallback's measure of an iterate: max|R_free| / ‖f_int‖₂ (the reference code's residual ratio)."""
-    return float(np.abs(out["residual"][problem.free]).max(initial=0.0)) / max(np.linalg.norm(out["f_int"]), 1e-300)
+    return float(np.abs(rfree).max(initial=0.0)) / max(np.linalg.norm(f_int), 1e-300)
 
 
 def _noise(problem, U, lam, out):
@@ -312,7 +312,7 @@ def newton(problem, U0, lam, opt, U_prev=None, history=None):
         if not np.isfinite(rn):
             raise FloatingPointError("residual is NaN/inf")
         hist.append(rn)
-        ratio = _fallback_ratio(problem, out)
+        ratio = _fallback_ratio(rfree, out["f_int"])
         if ratio < 0.5 * best[0]:
             last_gain = it
         if ratio < best[0]:
@@ -382,7 +382,7 @@ def _step(problem, guess, lam, opt, U_start, attempt, first=0, jump=False, faile
         try:
             result = newton(problem, guess, lam, o, U_start, history=attempt)
             if jump and opt.jump_damped and k == len(tries) - 1 and result[4]["criterion"] == "fallback":
-                ratio, its = _fallback_ratio(problem, result[1]), result[2]
+                ratio, its = _fallback_ratio(result[1]["residual"][problem.free], result[1]["f_int"]), result[2]
                 if reserve is not None:
                     tim = {**result[4], "criterion": "fallback" + label}
                     reserve.append((ratio, (*result[:3], list(result[3]), tim), k, lam,
