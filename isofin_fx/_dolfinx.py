@@ -48,12 +48,13 @@ def sparsity_pattern(comm, imap, bs: int, cell_groups, diagonal_rows: np.ndarray
     return sp
 
 
-def create_matrix(comm, sp):
-    """PETSc BAIJ matrix from an assembled sparsity pattern; carries the blocked local-to-global map.
+def create_matrix(comm, sp, kind: str = "baij"):
+    """PETSc matrix of type ``kind`` ("baij" or "sbaij") from an assembled sparsity pattern; carries the
+    blocked local-to-global map.
 
     Same spelling on 0.9/0.10 (``dolfinx.cpp.la.petsc.create_matrix``).
     """
-    return dolfinx.cpp.la.petsc.create_matrix(comm, sp, "baij")
+    return dolfinx.cpp.la.petsc.create_matrix(comm, sp, kind)
 
 
 def create_vector(imap, bs: int):

@@ -160,8 +160,10 @@ def local_dofs(layout: DofLayout, nodes, components=None) -> np.ndarray:
     return np.unique(loc[:, None] * layout.bs + comps[None, :]).astype(np.int32)
 
 
-def create_matrix(layout: DofLayout) -> PETSc.Mat:
-    """BAIJ matrix (block size bs) with the node couplings of all cell groups, zero-filled.
+def create_matrix(layout: DofLayout, symmetric: bool = False) -> PETSc.Mat:
+    """BAIJ matrix (block size bs) with the node couplings of all cell groups, zero-filled; ``symmetric``:
+    SBAIJ (the upper triangle of blocks only, half the storage; element matrices are added whole and their
+    lower triangle is ignored), which MUMPS's LDLᵀ factorisation and its inertia need.
 
     The dolfinx SparsityPattern is built on the first call and kept in ``layout.sparsity``; further matrices
     of the same topology reuse it (or reuse one matrix with ``A.zeroEntries()``).
@@ -169,7 +171,13 @@ def create_matrix(layout: DofLayout) -> PETSc.Mat:
     if layout.sparsity is None:
         layout.sparsity = _dolfinx.sparsity_pattern(layout.comm, layout.imap, layout.bs, layout.cells,
                                                     np.arange(layout.n_owned, dtype=np.int32))
-    return _dolfinx.create_matrix(layout.comm, layout.sparsity)
+    A = _dolfinx.create_matrix(layout.comm, layout.sparsity, "sbaij" if symmetric else "baij")
+    if symmetric:
+        A.setOption(PETSc.Mat.Option.IGNORE_LOWER_TRIANGULAR, True)
+        # dolfinx preallocates SBAIJ rows by the blocked pattern's upper part only per diagonal block row;
+        # the first assembly may add the rest (once per topology: the pattern is kept afterwards)
+        A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
+    return A
 
 
 def create_vector(layout: DofLayout) -> PETSc.Vec:
@@ -270,32 +278,31 @@ def apply_dirichlet(A: PETSc.Mat, b, dofs_local, values=None, diag: float = 1.0)
         x.array[dofs] = values[keep][idx]
     A.zeroRowsColumnsLocal(dofs, diag, x, b)
     if x is not None:
-        x.destroy()  # (petsc4py 3.18 does not free a Vec that Python drops: see damp_diagonal)
+        x.destroy()  # (petsc4py 3.18 does not free a Vec that Python drops: see shift_diagonal)
     if b is not None:
         if x is None:
             b.array[dofs] = 0.0
         b.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
 
 
-def damp_diagonal(A: PETSc.Mat, diagonal: np.ndarray, mu: float, work: PETSc.Vec, unit=()) -> None:
-    """diag A ← diagonal + mu·|diagonal| in place (Levenberg–Marquardt damping), on an assembled A.
+def shift_diagonal(A: PETSc.Mat, diagonal: np.ndarray, shift: np.ndarray, work: PETSc.Vec, unit=()) -> None:
+    """diag A ← diagonal + shift in place, on an assembled A (a shifted Hessian, A + δ S).
 
-    diagonal: (n_local_rows,) the undamped diagonal (:func:`get_diagonal`), so that A can be damped again
-    with another mu without being re-assembled; unit: local rows whose diagonal is set to 1 instead (the
-    constrained DOFs after :func:`apply_dirichlet`).
+    diagonal: (n_local_rows,) the unshifted diagonal (:func:`get_diagonal`), so that A can be shifted again
+    by another amount without being re-assembled; shift: (n_local_rows,) the amount added per row; unit:
+    local rows whose diagonal is set to 1 instead (the constrained DOFs after :func:`apply_dirichlet`).
     work: a Vec of A's row layout (``A.createVecLeft()``), reused from call to call: Debian's petsc4py 3.18
     does not free the memory of a Vec that Python drops without ``destroy()`` (a temporary diagonal per
-    damped Newton iteration leaked 16 bytes × n_dofs, 2.9 MB per iteration at 180 000 DOFs)."""
+    iteration leaked 16 bytes × n_dofs, 2.9 MB per iteration at 180 000 DOFs)."""
     d = work.array
-    np.multiply(np.abs(diagonal), mu, out=d)
-    d += diagonal
+    np.add(diagonal, shift, out=d)
     d[np.asarray(unit, dtype=np.int64)] = 1.0
     A.setDiagonal(work)
 
 
 def get_diagonal(A: PETSc.Mat, work: PETSc.Vec) -> np.ndarray:
     """(n_local_rows,) copy of the diagonal of an assembled A, through the reused Vec work (see
-    :func:`damp_diagonal`)."""
+    :func:`shift_diagonal`)."""
     A.getDiagonal(work)
     return work.array.copy()
 

@@ -366,8 +366,9 @@ def step_columns(bl):
     cols += ["balance_rel", "E_fibre_membrane", "E_fibre_bending", "E_fibre_torsion", "frac_membrane",
              "frac_bending", "frac_torsion", "frac_membrane_nobridge", "frac_bending_nobridge",
              "frac_torsion_nobridge", "E_arc", "E_strip", "iterations", "residual", "seconds",
-             "t_kernel_assembly", "t_solve", "converged_by", "failed_tries", "failed_iterations", "failed_seconds",
-             "min_tangent_cos", "min_tangent_cos_patch"]
+             "t_kernel_assembly", "t_solve", "converged_by", "factorisations", "negative_pivots",
+             "negative_pivots_max", "snap", "released_energy", "failed_tries", "failed_iterations",
+             "failed_seconds", "min_tangent_cos", "min_tangent_cos_patch"]
     return cols
 
 
@@ -403,7 +404,10 @@ def step_row(bl, problem, res):
                iterations=res.iterations, residual=res.residuals[-1] if res.residuals else 0.0,
                seconds=res.seconds, t_kernel_assembly=res.timings.get("kernel_assembly", 0.0),
                t_solve=res.timings.get("solve", 0.0), converged_by=res.timings.get("criterion", ""),
-               **{k: res.timings.get(k, 0) for k in ("failed_tries", "failed_iterations", "failed_seconds")})
+               released_energy=res.timings.get("released", 0.0),
+               **{k: res.timings.get(k, 0) for k in ("factorisations", "negative_pivots", "negative_pivots_max",
+                                                      "snap", "failed_tries", "failed_iterations",
+                                                      "failed_seconds")})
     turn = res.timings.get("tangent_reversal")
     row["min_tangent_cos"], row["min_tangent_cos_patch"] = problem.tangent_reversal(res.U) if turn is None else turn
     return row

@@ -28,13 +28,14 @@ class Problem:
         :mod:`isofin_fx.scene`.  ``dof_set`` and ``linearised`` hold its two parts.
     n_gauss : Gauss points per knot span (default p + 1).
     comm : MPI communicator.
-    prefix : PETSc options prefix of the linear solver (default MUMPS LU on the BAIJ tangent; override e.g.
-        ``-isofin_pc_factor_mat_solver_type umfpack``).
+    prefix : PETSc options prefix of the linear solver (default MUMPS LDLᵀ, ``pc_type cholesky``, on the
+        SBAIJ tangent: the symmetric indefinite factorisation whose inertia — the count of negative pivots,
+        :meth:`factorise` — tells a stable state from an unstable one, at about half the flops of LU).
 
     ``timings`` accumulates wall time [s] over the problem's life: ``kernel`` (the element kernels of
     :meth:`evaluate`), ``assembly`` (the rest of :meth:`evaluate`: residual and tangent assembly, end
     moments) and ``solve`` (:meth:`solve_linear`: constraints, factorisation, solve); ``solves`` counts
-    the linear solves (Newton iterations, failed attempts included).
+    the linear solves, ``factorisations`` the factorisations (of which ``factor`` [s] is the time).
 
     The PETSc objects (tangent, vectors, the MUMPS factors) are freed by :meth:`close` (collective), at the
     end of a ``with Problem(...) as problem:`` block, or, on one process, when the Problem is
@@ -63,10 +64,10 @@ class Problem:
             if self.dof_set == "cable":
                 g.coef[:, 1:] = 0.0
         self.layout = assembly.create_layout(comm, self.n_nodes, self.bs, [g.cells for g in self.groups])
-        self.A = assembly.create_matrix(self.layout)
+        self.A = assembly.create_matrix(self.layout, symmetric=True)
         self.b = assembly.create_vector(self.layout)
         self.x = self.b.duplicate()
-        self._diagonal = self.A.createVecLeft()  # work Vec of damp()
+        self._diagonal = self.A.createVecLeft()  # work Vec of shift()
         self.ksp = _direct_solver(comm, self.A, prefix)
         self._petsc = (self.ksp, self.A, self.b, self.x, self._diagonal)
         self._finalizer = weakref.finalize(self, _destroy, self._petsc) if comm.size == 1 else None
@@ -249,7 +250,7 @@ class Problem:
                 self._add_moment_tangent(i, H_)
             assembly.finish_matrix(self.A)
             self._bc_applied = self._factored = False
-            self._undamped = None  # diagonal saved by damp()
+            self._unshifted = None  # diagonal saved by shift()
         self.timings["kernel"] += t_kernel
         self.timings["evaluations"] += 1
         self.timings["assembly"] += time.perf_counter() - t_start - t_kernel
@@ -318,20 +319,18 @@ class Problem:
         assembly.add_element_matrices(self.A, cells, Ke)
 
     # ------------------------------------------------------------------------------------------------------
-    def solve_linear(self, rhs):
-        """Solve A du = rhs on the free DOFs (du = 0 on constrained DOFs); A must hold the tangent.
-
-        Constraints are applied symmetrically (rows and columns zeroed, unit diagonal) before the solve.
-        Returns du (n_dofs,) on every rank.
-        """
+    def factorise(self):
+        """Factorise the tangent held (constraints applied first, symmetrically) unless already factorised,
+        and return its inertia on the free DOFs: (negative, zero) pivot counts of the LDLᵀ factorisation
+        (Sylvester's law of inertia: the numbers of negative and zero eigenvalues of the tangent restricted to
+        the free DOFs; the constrained rows carry a unit diagonal).  The tangent is the energy's Hessian
+        (plus any shift, :meth:`shift`): no negative pivot at an equilibrium means a stable one.  Raises
+        FloatingPointError if the factorisation fails."""
         self._check_open()
-        t0 = time.perf_counter()
-        r = rhs.copy()
-        r[self.fixed] = 0.0
-        assembly.from_global_array(self.layout, r, self.b)
-        if not self._factored:  # once per tangent, so that several right-hand sides share a factorisation
+        if not self._factored:
+            t0 = time.perf_counter()
             if not self._bc_applied:
-                assembly.apply_dirichlet(self.A, self.b, self._fixed_local())
+                assembly.apply_dirichlet(self.A, None, self._fixed_local())
                 self._bc_applied = True
             self.ksp.setOperators(self.A)
             try:
@@ -339,9 +338,27 @@ class Problem:
             except PETSc.Error as err:
                 raise FloatingPointError(f"factorisation of the tangent failed ({err}); the tangent is probably "
                                          "singular: check that every rigid-body mode is supported") from err
+            neg, zero, _ = self.ksp.getPC().getFactorMatrix().getInertia()
+            self._inertia = (int(neg), int(zero))
             self._factored = True
-            self.timings["factor"] += time.perf_counter() - t0
+            dt = time.perf_counter() - t0
+            self.timings["factor"] += dt
+            self.timings["solve"] += dt
             self.timings["factorisations"] += 1
+        return self._inertia
+
+    def solve_linear(self, rhs):
+        """Solve A du = rhs on the free DOFs (du = 0 on constrained DOFs); A must hold the tangent.
+
+        Constraints are applied symmetrically (rows and columns zeroed, unit diagonal) and the tangent is
+        factorised (:meth:`factorise`) once per tangent, so that several right-hand sides share it.
+        Returns du (n_dofs,) on every rank.
+        """
+        self.factorise()
+        t0 = time.perf_counter()
+        r = rhs.copy()
+        r[self.fixed] = 0.0
+        assembly.from_global_array(self.layout, r, self.b)
         self.ksp.solve(self.b, self.x)
         reason = self.ksp.getConvergedReason()
         if reason < 0:
@@ -374,24 +391,39 @@ class Problem:
     def __exit__(self, *exc):
         self.close()
 
-    def damp(self, mu):
-        """Levenberg–Marquardt damping of the tangent held (that of the last order-2 :meth:`evaluate`):
-        A ← A + μ|diag A|, positive definite for a large enough μ where A is not.
+    def shift(self, delta):
+        """Shift the tangent held (that of the last order-2 :meth:`evaluate`): A ← K + δ S on the free DOFs,
+        S = diag(s_c) with s_c the median of |diag K| over the free DOFs of component c (one scale for the
+        translations, one for the twist: δ is dimensionless, and the shift adds the same stiffness to every
+        translation, as a multiple of the identity does in Nocedal & Wright §3.4).  Positive definite for a
+        large enough δ where K is not (the inertia correction of :func:`~isofin_fx.solvers.minimise`).
 
-        It may be called again after :meth:`solve_linear` with another μ (after a rejected update): the
-        diagonal is then set from the undamped one saved at the first call, the constraints stay applied
-        (unit diagonal), and the next solve refactorises — the same matrix as re-evaluating and damping, at
-        the cost of a factorisation only."""
+        It may be called again after :meth:`solve_linear` with another δ: the diagonal is then set from the
+        unshifted one saved at the first call, the constraints stay applied (unit diagonal), and the next
+        solve refactorises — the same matrix as re-evaluating and shifting, at the cost of a factorisation
+        only.  Returns the scale S (n_dofs,) in global DOF order (zero on constrained DOFs)."""
         self._check_open()
-        if not (np.isfinite(mu) and mu >= 0):
-            raise ValueError(f"damping mu must be a finite number >= 0, got {mu!r}")
+        if not (np.isfinite(delta) and delta >= 0):
+            raise ValueError(f"shift delta must be a finite number >= 0, got {delta!r}")
         if not hasattr(self, "_bc_applied"):
-            raise RuntimeError("damp needs the tangent of an order-2 evaluate()")
-        if self._undamped is None:  # (the constraints leave the free DOFs' diagonal as assembled)
-            self._undamped = assembly.get_diagonal(self.A, self._diagonal)
+            raise RuntimeError("shift needs the tangent of an order-2 evaluate()")
+        if self._unshifted is None:  # (the constraints leave the free DOFs' diagonal as assembled)
+            self._unshifted = assembly.get_diagonal(self.A, self._diagonal)
+            self._diagonal.array[:] = self._unshifted
+            d = np.abs(assembly.to_global_array(self.layout, self._diagonal)).reshape(self.n_nodes, self.bs)
+            free = np.zeros(self.n_dofs, bool)
+            free[self.free] = True
+            free = free.reshape(self.n_nodes, self.bs)
+            med = np.array([np.median(d[free[:, c], c]) if free[:, c].any() else 0.0 for c in range(self.bs)])
+            tr = [i for i, c in enumerate(self.comps) if c < 3]
+            med[tr] = np.median(d[:, tr][free[:, tr]]) if free[:, tr].any() else 0.0
+            self._scale = np.where(free, med[None, :], 0.0).ravel()
+            self._scale_local = self._scale.reshape(self.n_nodes, self.bs)[self.layout.local_to_global[
+                :self.layout.n_owned]].ravel()
         unit = self._fixed_local() if self._bc_applied else ()
-        assembly.damp_diagonal(self.A, self._undamped, mu, self._diagonal, unit)
+        assembly.shift_diagonal(self.A, self._unshifted, delta * self._scale_local, self._diagonal, unit)
         self._factored = False
+        return self._scale
 
     def tangent_times(self, v):
         """A v (n_dofs,) for a DOF vector v (n_dofs,), with A the tangent of the last order-2
@@ -545,15 +577,18 @@ def _destroy(objs):
 
 def _direct_solver(comm, A, prefix):
     opts = PETSc.Options()
-    if not opts.hasName(f"{prefix}mat_mumps_icntl_14"):
-        # MUMPS workspace margin in % of its estimate (MUMPS's default 20): on 2 ranks a 242k-DOF network
-        # overflowed it (INFOG(1) = -9, numerical pivoting needs more than the analysis predicts)
-        opts.setValue(f"{prefix}mat_mumps_icntl_14", 100)
+    defaults = {"mat_mumps_icntl_14": 100,  # MUMPS workspace margin in % of its estimate (MUMPS's default 20):
+                # on 2 ranks a 242k-DOF network overflowed it (INFOG(1) = -9, numerical pivoting needs more)
+                "mat_mumps_icntl_24": 1,  # null-pivot detection: PETSc's MatGetInertia for MUMPS requires it
+                "mat_mumps_icntl_13": 1}  # the root front factorised without ScaLAPACK: the inertia of
+    for key, value in defaults.items():  # the whole matrix, also in parallel
+        if not opts.hasName(prefix + key):
+            opts.setValue(prefix + key, value)
     ksp = PETSc.KSP().create(comm)
     ksp.setOptionsPrefix(prefix)
     ksp.setType("preonly")
     pc = ksp.getPC()
-    pc.setType("lu")
+    pc.setType("cholesky")
     pc.setFactorSolverType("mumps")
     ksp.setOperators(A)
     ksp.setFromOptions()

@@ -30,9 +30,8 @@ class RunWriter:
     * ``<name>.csv``: step, lam, iterations, residual (last residual norm), energy (internal), external
       (potential of the loads), and the columns of ``row(problem, result)`` (a dict), if given;
     * ``<name>.checkpoint/``: the full state (:class:`~isofin_fx.io.Checkpoint`): U (n_nodes, 4), λ and
-      step, the other StepResult fields, the retry that converged the step (``timings["retry"]``: a restart
-      starts the next step with the same try as the uninterrupted run) and the end moments' angles (their turn
-      count).
+      step, the other StepResult fields, the step's solver record (``timings``: criterion, factorisations,
+      negative pivots, snap-through and released energy) and the end moments' angles (their turn count).
 
     With ``restart=True``, :meth:`start` reads the checkpoint of an earlier (killed or finished) run, sets the
     end moments' angles of its last step, rewrites the XDMF and CSV of its steps and returns them as the
@@ -79,32 +78,34 @@ class RunWriter:
         self._table.append(row)
 
 
+_TIMING_COUNTS = ("factorisations", "negative_pivots", "negative_pivots_max", "snap", "failed_tries",
+                  "failed_iterations")
+
+
 def write_step(checkpoint, result, problem):
     """Store the converged StepResult ``result`` of a run of ``problem`` in ``checkpoint`` (an
     :class:`~isofin_fx.io.Checkpoint`): U, λ, step, the fields :func:`restart` needs to rebuild it, the
-    end moments' angles, and of ``timings`` the try that converged it (``retry``), the test that ended it
-    (``criterion``), the seconds in kernels + assembly and in solves, and the failed tries before it
-    (``failed_tries``, ``failed_iterations``, ``failed_seconds``).  Returns the file's path."""
+    end moments' angles, and of ``timings`` the test that ended it (``criterion``), the seconds in kernels +
+    assembly and in solves, the counts of :data:`_TIMING_COUNTS` (factorisations, negative pivots, snap-through,
+    failed attempts before it), ``released`` and ``failed_seconds``.  Returns the file's path."""
     tim = result.timings
     return checkpoint.write(
         result.step, result.lam, result.U,
         moment_angles=np.array([np.nan if m.angle is None else m.angle for m in problem.scene.moments]),
-        retry=np.int64(tim.get("retry", 0)), criterion=np.str_(tim.get("criterion", "")),
+        criterion=np.str_(tim.get("criterion", "")),
         t_kernel_assembly=np.float64(tim.get("kernel_assembly", 0.0)), t_solve=np.float64(tim.get("solve", 0.0)),
-        failed_tries=np.int64(tim.get("failed_tries", 0)), failed_iterations=np.int64(tim.get("failed_iterations", 0)),
-        failed_seconds=np.float64(tim.get("failed_seconds", 0.0)),
+        released=np.float64(tim.get("released", 0.0)), failed_seconds=np.float64(tim.get("failed_seconds", 0.0)),
+        **{k: np.int64(tim.get(k, 0)) for k in _TIMING_COUNTS},
         **{k: np.asarray(getattr(result, k), dtype=float) for k in _CHECKPOINT_FIELDS})
 
 
 def _timings(c):
     """The ``timings`` of a StepResult read back from checkpoint data ``c`` (the keys it holds)."""
-    out = dict(retry=int(c["retry"])) if "retry" in c else {}
+    out = {}
     if "criterion" in c:
         out.update(criterion=str(c["criterion"]), kernel_assembly=float(c["t_kernel_assembly"]),
-                   solve=float(c["t_solve"]))
-    if "failed_tries" in c:
-        out.update(failed_tries=int(c["failed_tries"]), failed_iterations=int(c["failed_iterations"]),
-                   failed_seconds=float(c["failed_seconds"]))
+                   solve=float(c["t_solve"]), released=float(c["released"]), failed_seconds=float(c["failed_seconds"]),
+                   **{k: int(c[k]) for k in _TIMING_COUNTS})
     return out
 
 

@@ -1,13 +1,17 @@
-"""Nonlinear solvers: Newton with load stepping and cut-back, and arc-length continuation.
+"""Nonlinear solvers: load stepping by energy minimisation, arc-length continuation, one linear solve.
 
-Load factor λ scales every load and every prescribed value of the scene.  Displacement control is a scene
-whose driving DOF is prescribed (the load that goes with it is the reaction there); arc-length
-continuation (Crisfield's cylindrical constraint) follows load-controlled scenes through limit points.
+Load factor λ scales every load and every prescribed value of the scene.  Under displacement control (the
+driving DOFs prescribed) and dead loads, each load step of :func:`solve` minimises the total potential
+energy Π over the free DOFs with a trust-region Newton method on the exact Hessian (:func:`minimise`); it
+accepts only stable equilibria (the Hessian's inertia, from its LDLᵀ factorisation, has no negative pivot),
+so a structure that loses stability snaps through to the stable branch that the energy leads to.  Arc-length
+continuation (Crisfield's cylindrical constraint) follows load-controlled scenes through limit points, where
+the unstable branch is the answer.
 """
 import math
 import numbers
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -23,43 +27,29 @@ class ConvergenceError(RuntimeError):
 
 @dataclass
 class NewtonOptions:
-    """Convergence and step control of :func:`newton`, :func:`solve` and :func:`arc_length`.
+    """Convergence and step control of :func:`minimise`, :func:`solve` and :func:`arc_length`.
 
-    Convergence criteria (``criterion``):
+    Convergence criteria (``criterion``); every one also requires, in :func:`minimise`, a stable state (no
+    negative pivot of the unshifted Hessian):
 
-    * ``"tight"`` (default, for verification): ‖R_free‖₂ ≤ rtol · max(‖f_int‖₂, ‖loads‖₂), or below the
+    * ``"tight"`` (default, for single beams): ‖R_free‖₂ ≤ rtol · max(‖f_int‖₂, ‖loads‖₂), or below the
       round-off floor 1e3 · ε · ‖Σ|f_e|‖₂ of the assembled element forces, or a last update
       max|du| ≤ utol · (model size) once the residual has stalled at round-off.
-    * ``"paper"``: the reference code's ratios (formulation.md §8): max|R_free| / ‖f_int‖₂ < 5e-3 and
-      max|du| / max|U − U_prev| < 1e-2 on translations, checked from the 2nd iteration on.
     * ``"energy"`` (for networks, :meth:`for_networks`): junction arcs and strips are ~1e10 times stiffer
       than the fibres' bending, so rounding the coordinates (ε|x|) puts a noise floor on R far above any
-      fixed relative tolerance, and noise-driven updates defeat update-size tests.  The noise is
-      self-equilibrated per element (it moves neither the solution nor the face reactions), so the step
-      ends when (a) |du_k·R_k| ≤ ``etol`` · |du_0·R_0| (Bathe's energy criterion: round-off in stiff
-      directions contributes R²/K and drops out; du_k is applied), or (b) ‖R_free‖ ≤ rtol · ‖f_int‖, or
-      (c) ‖R_free‖ ≤ ``noise_factor`` × the residual noise (the change of R under a random 1-ulp
-      perturbation of the coordinates, measured once per step) on ``noise_hits`` consecutive iterations
-      after the first correction (iterating on only feeds noise into near-singular modes).
+      fixed relative tolerance.  The noise is self-equilibrated per element (it moves neither the solution
+      nor the face reactions), so the step ends when (a) |du_k·R_k| ≤ ``etol`` · |du_0·R_0| (Bathe's energy
+      criterion: round-off in stiff directions contributes R²/K and drops out; du_k is applied), or (b)
+      ‖R_free‖ ≤ rtol · ‖f_int‖, or (c) ‖R_free‖ ≤ ``noise_factor`` × the residual noise (the change of R
+      under a random 1-ulp perturbation of the coordinates, measured once per step) on ``noise_hits``
+      consecutive iterations after the first correction.
+    * ``"paper"``: the reference code's ratios (formulation.md §8): max|R_free| / ‖f_int‖₂ < 5e-3 and
+      max|du| / max|U − U_prev| < 1e-2 on translations — loose: for comparisons with the reference code only.
 
-    Fallback (any criterion; ``fallback=None`` disables it): when ``max_iter`` iterations pass, or the
-    smallest residual has not halved for ``stall`` iterations (for ``fallback_stall`` iterations once an
-    iterate is acceptable), the iterate with the smallest max|R_free| / ‖f_int‖₂ is accepted if that ratio
-    is ≤ ``fallback`` (the reference code's 5e-3) and the step is marked "fallback" in
-    ``StepResult.timings["criterion"]`` instead of being cut back.  Such steps happen at instabilities of
-    networks (a fibre snapping through, a loop forming at a gripped end); there Newton often settles into a
-    2-cycle between a good iterate and one that strains a stiff junction along a near-mechanism, which no
-    further iteration leaves (``for_networks``: ``fallback_stall=10``).
-
-    ``damping``: Levenberg–Marquardt safeguard — an update raising the total energy (beyond 1e-11 of it) is
-    recomputed with μ|diag| added to the tangent's diagonal (positive definite for a large enough μ even
-    where the tangent is indefinite, as past a fold), μ = 1e-4, ×10 per rejection, ÷10 per accepted update
-    down to 0.  Fixed points are Newton's (R = 0), only the path changes.
-    ``line_search``: backtrack (halving, ≤ 6 times) while the update raises the total energy; ``"retry"``:
-    only in a second attempt at a step that failed without it (with the exact tangent), before cutting back.
-    ``tangent``: ``"exact"`` (the energy's Hessian) or ``"mip"`` (mixed integration point: the geometric
-    stiffness from the stresses linearised at the previous iterate, carried over to the next step's
-    predictor; ``Problem.evaluate``), same residual and solutions, far fewer iterations for slender beams.
+    ``max_iter``: trust-region iterations per step before the step counts as failed and is cut back (halved,
+    at most ``max_cuts`` times in a row); after a success the increment grows by ``growth`` up to the nominal
+    one.  ``predictor``: secant extrapolation from the last two converged steps (kept only if it does not
+    raise the total energy).
 
     ``rebase``: after each converged step (:func:`solve`, :func:`arc_length`), when a tangent has turned past
     this cosine from its frame's, all frames are rebased onto the current directors
@@ -69,57 +59,19 @@ class NewtonOptions:
     follows the deformation and both go (a rotation in n steps stores n² times one step's, ∝ n⁻⁴).  The
     price: answers depend on the load path at the level of the discretisation error.  ``None`` keeps the
     reference frames (path independent).
-
-    Step control (:func:`solve`): secant predictor (with the exact tangent only if it does not raise the
-    total energy: a secant of rotating parts stretches them), retries of a failed step as ``tangent`` and
-    ``line_search`` ask for (after a hard step, one of more than 10 iterations that only the line-search retry
-    converged, the next step starts with that retry: such steps come in runs), halving cut-back on failure (at most
-    ``max_cuts`` in a row), growth by ``growth`` after success up to the nominal increment; the run stops
-    (ConvergenceError) after ``crawl`` consecutive steps shorter than 1e-2 of the nominal one.
-    ``jump``: when a step of at most 2^(1 − ``jump_cuts``) nominal increments has failed (the ``jump_cuts``-th
-    failure after a nominal step; sooner where the steps have already shrunk towards a fold; default: after
-    every cut-back), or ``jump_after`` consecutive steps have crawled (each shorter than 1e-2 of the nominal
-    one), the next step is tried from the last converged state (no predictor) with these increments (× the
-    nominal one, in turn); if all fail, the cut-backs (skipping increments a jump tried) or the crawl go on
-    where they were (a step that fails after every cut-back stops the run; the jumps are tried once per
-    converged state).  Under displacement
-    control a part of a network can snap through: the load path has a fold just ahead, no step short of it
-    converges, but one beyond it lands on the branch the structure snaps to (the quasi-static response
-    jumps, as in experiments).  Such steps are marked " (jump)" in ``timings["criterion"]``.
-    ``jump_damped``: the last try of each jump (after those of :func:`_step`) is Newton with the exact tangent
-    and ``damping``, for at most this many iterations, without stall limit: from the pre-snap state it
-    follows the energy down through the snap to the branch beyond, where Newton from that state misses it
-    (marked " (damped retry)").  It is not ended by the fallback acceptance (the energy falls while the
-    residual does not; an iterate in mid-snap is no equilibrium), but when all its iterations have passed,
-    its best iterate, if within ``fallback``, is held as the last resort: only when the step would otherwise
-    stop the run (every jump and cut-back failed) is the best of those held since the last converged step
-    taken, marked "fallback (damped retry) (jump)".  (At folds of large networks the damped tries can cycle
-    for all their iterations through iterates as close to equilibrium as the fallback steps around them.)
     """
 
     rtol: float = 1e-10
     utol: float = 1e-12  # negligible update, relative to the model size (and in radians for twists)
     criterion: str = "tight"
-    etol: float = 1e-12
+    etol: float = 1e-14
     noise_factor: float = 10.0
-    noise_hits: int = 1
-    fallback: float = None
-    stall: int = 30
-    fallback_stall: int = None
+    noise_hits: int = 2
     max_iter: int = 30
     max_cuts: int = 8
     growth: float = 2.0
-    crawl: int = 25
-    jump_after: int = 25
-    jump_cuts: int = None
-    jump_damped: int = None
-    predictor: bool = True  # secant extrapolation from the last two converged steps
-    divergence: float = 1e8  # residual growth over the first iteration's that counts as divergence
-    line_search: object = False  # False, True or "retry"
-    damping: bool = False
-    tangent: str = "exact"
+    predictor: bool = True
     rebase: float = 1.0
-    jump: tuple = ()
 
     def __post_init__(self):
         if self.criterion not in ("tight", "paper", "energy"):
@@ -128,53 +80,39 @@ class NewtonOptions:
             v = getattr(self, name)
             if not (0 < v < 1):
                 raise ValueError(f"{name} must lie in (0, 1), got {v}")
-        for name in ("max_iter", "max_cuts", "stall", "crawl", "jump_after", "noise_hits"):
+        for name in ("max_iter", "max_cuts", "noise_hits"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < (0 if name == "max_cuts" else 1):
                 raise ValueError(f"{name} must be an integer >= {0 if name == 'max_cuts' else 1}, got {v!r}")
         if not self.growth >= 1:
             raise ValueError(f"growth must be >= 1, got {self.growth}")
-        if self.line_search not in (False, True, "retry"):
-            raise ValueError(f"line_search must be False, True or 'retry', got {self.line_search!r}")
-        if self.tangent not in ("exact", "mip"):
-            raise ValueError(f"unknown tangent {self.tangent!r}; use 'exact' or 'mip'")
         if self.rebase is not None and not (-1 < self.rebase <= 1):
             raise ValueError(f"rebase must be None or a cosine in (-1, 1], got {self.rebase}")
-        if not isinstance(self.jump, (tuple, list)) or not all(
-                isinstance(f, numbers.Real) and not isinstance(f, bool) and 0 < f <= 10 for f in self.jump):
-            raise ValueError(f"jump must be a tuple of increments in (0, 10] (× the nominal one), got {self.jump!r}")
-        for name in ("fallback_stall", "jump_cuts", "jump_damped"):
-            v = getattr(self, name)
-            if v is not None and (isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1):
-                raise ValueError(f"{name} must be None or an integer >= 1, got {v!r}")
-        if self.fallback is not None and not (0 < self.fallback < 1):
-            raise ValueError(f"fallback must be None or lie in (0, 1), got {self.fallback}")
 
     @classmethod
     def for_networks(cls, **kw):
-        """Production settings for fibre networks: energy criterion, fallback at the reference code's
-        5e-3 residual ratio, 10 cut-backs, mixed-integration-point tangent, a line-search retry of failed
-        steps, jumps of ¼, ½, 1 and 2 nominal increments past a snap-through (after 4 cut-backs or 5 crawling
-        steps: each failed attempt at a large network costs minutes), each jump's last try damped Newton of up
-        to 200 iterations, a try that cycles with an acceptable iterate at hand ends after 10 iterations without
-        gain.  Verification:
-        ``for_networks(etol=1e-14, noise_hits=2, fallback=None)``."""
-        return cls(**{**dict(criterion="energy", fallback=5e-3, max_cuts=10, tangent="mip", line_search="retry",
-                             jump=(0.25, 0.5, 1.0, 2.0), jump_after=5, jump_cuts=4, jump_damped=200,
-                             fallback_stall=10), **kw})
+        """Settings for fibre networks: the energy criterion (at its verification strictness: etol = 1e-14,
+        two noise hits), 100 trust-region iterations per step (a snap-through of a part of the network is
+        followed downhill within one step), 10 cut-backs."""
+        return cls(**{**dict(criterion="energy", max_iter=100, max_cuts=10), **kw})
 
 
 @dataclass
 class StepResult:
     """One converged step: load factor, nodal state (n_nodes, 4), iterations, residual history, energies
     (by role and term, see Problem.energy_by_role), external potential, internal force vector, wall time,
-    and ``timings`` (seconds in kernel_assembly, solve, noise; ``criterion``: the test that ended the step;
-    ``tangent_reversal``: Problem.tangent_reversal before the frames were rebased; ``rebased``: Gauss points
-    rebased after the step; ``retry``: the index of the try of ``solvers._step`` that converged it;
-    ``failed_tries``, ``failed_iterations``, ``failed_seconds``: the Newton tries that failed on the way to
-    this step — in failed attempts at other increments and before the try that converged it —, their
-    iterations and wall time; ``seconds`` is the wall time of the attempt that converged, its failed tries
-    included)."""
+    and ``timings``: seconds in ``kernel_assembly``, ``solve``, ``noise``; ``criterion``: the test that ended
+    the step; ``factorisations``, ``line_search`` (step halvings), ``negative_pivots`` (of the Hessian's
+    LDLᵀ factorisation at the accepted state: 0, a stable equilibrium, by construction),
+    ``negative_pivots_max`` (the most met on the step's iterates), ``shifted`` (iterations whose step needed an inertia correction); from :func:`solve`
+    also ``released`` (energy the step released: the work of the prescribed displacements and loads,
+    trapezoidal, minus the change of stored energy — O(Δλ³) on a smooth stable path, the energy of the jump
+    at a snap-through), ``snap`` (1 where the step lost stability on the way: negative pivots met and energy
+    released beyond 1e-8 of the stored energy), ``tangent_reversal``: Problem.tangent_reversal before the
+    frames were rebased; ``rebased``: Gauss points rebased after the step; ``failed_tries``,
+    ``failed_iterations``, ``failed_seconds``: the attempts at larger increments that failed on the way to
+    this step (cut back), their iterations and wall time; ``seconds`` is the wall time of the step, its
+    failed attempts included)."""
 
     step: int
     lam: float
@@ -196,8 +134,8 @@ def _converged(problem, out, du, U, U_prev, lam, it, opt):
         if np.linalg.norm(r) <= max(opt.rtol * scale, floor):
             return True
         # at the round-off floor the residual stalls while the updates vanish: stop on a negligible update
-        return it >= 1 and np.abs(du).max() <= opt.utol * problem.length_scale
-    if it < 1:
+        return du is not None and it >= 1 and np.abs(du).max() <= opt.utol * problem.length_scale
+    if it < 1 or du is None:
         return False
     tr = [i for i, c in enumerate(problem.comps) if c < 3]
     fi = out["f_int"].reshape(problem.n_nodes, problem.bs)[:, tr]
@@ -209,263 +147,247 @@ def _converged(problem, out, du, U, U_prev, lam, it, opt):
     return np.abs(ri).max() / max(np.linalg.norm(fi), 1e-300) < 5e-3 and dd / max(dU, 1e-300) < 1e-2
 
 
-def _fallback_ratio(rfree, f_int):
-    """The fallback's measure of an iterate: max|R_free| / ‖f_int‖₂ (the reference code's residual ratio)."""
-    return float(np.abs(rfree).max(initial=0.0)) / max(np.linalg.norm(f_int), 1e-300)
+def _total(out):
+    return float(out["energy"].sum() + out["external"])
 
 
 def _noise(problem, U, lam, out):
-    """‖ΔR_free‖ under a random 1-ulp relative perturbation of the current coordinates (translations)."""
+    """Round-off scales at state U: (‖ΔR_free‖, |ΔΠ|) under a random 1-ulp relative perturbation δ of the
+    coordinates (translations); ΔΠ is the second difference ½(Π(U+δ) + Π(U−δ)) − Π(U), free of the first-
+    order change g·δ, so it measures the rounding of the energy itself."""
     X = problem.scene.model.X
     rng = np.random.default_rng(0)
-    Up = U.copy()
-    Up[:, :3] += (np.abs(X) + np.abs(U[:, :3])) * np.finfo(float).eps * rng.uniform(-1, 1, X.shape)
-    r = problem.evaluate(Up, lam, order=1)["residual"]
-    return float(np.linalg.norm((r - out["residual"])[problem.free]))
+    d = np.zeros_like(U)
+    d[:, :3] = (np.abs(X) + np.abs(U[:, :3])) * np.finfo(float).eps * rng.uniform(-1, 1, X.shape)
+    plus = problem.evaluate(U + d, lam, order=1)
+    minus = problem.evaluate(U - d, lam, order=0)
+    r = float(np.linalg.norm((plus["residual"] - out["residual"])[problem.free]))
+    return r, abs(0.5 * (_total(plus) + _total(minus)) - _total(out))
 
 
-def _update(problem, U, lam, out, opt, t, state):
-    """Newton update from the tangent held by ``problem`` (that of U, BCs not applied yet), with the
-    Levenberg–Marquardt energy safeguard if ``opt.damping``."""
+_DELTA_0 = 1e-10    # first inertia-correction shift δ (× the median stiffness of the diagonal)
+_DELTA_MAX = 1e6    # a shift beyond this means no descent is possible
+
+
+def _corrected_step(problem, g, memory):
+    """The step p of (K + δS) p = −g (S of :meth:`Problem.shift`) with δ = 0 if K is positive definite, else
+    the smallest δ of the sequence δ₀ = max(memory/3, _DELTA_0), 8ⁱδ₀ (100ⁱδ₀ while no shift is known) that
+    makes K + δS positive definite: the inertia correction of Wächter & Biegler (2006, §3.1), read from the
+    LDLᵀ factorisation's pivots.  Returns (p, δ, negative pivots of K itself, S, factorisations)."""
+    delta, n, neg0 = 0.0, 0, None
     while True:
-        if state["mu"] > 0:
-            problem.damp(state["mu"])
-        t0 = time.perf_counter()
-        du = problem.solve_linear(-out["residual"])
-        t["solve"] += time.perf_counter() - t0
-        if not opt.damping:
-            return du
-        E0 = float(out["energy"].sum() + out["external"])
-        t0 = time.perf_counter()
-        try:
-            o = problem.evaluate(problem.nodal(problem.dofs(U) + du, U), lam, order=0)
-            E1 = float(o["energy"].sum() + o["external"])
-        except FloatingPointError:
-            E1 = math.inf
-        t["kernel_assembly"] += time.perf_counter() - t0
-        if E1 <= E0 + 1e-11 * abs(E0):
-            state["mu"] = state["mu"] / 10 if state["mu"] > 1e-8 else 0.0
-            return du
-        state["mu"] = 1e-4 if state["mu"] == 0 else 10 * state["mu"]
-        if state["mu"] > 1e6:
-            raise FloatingPointError("no energy-decreasing update (damping μ > 1e6)")
+        S = problem.shift(delta)
+        neg, zero = problem.factorise()
+        n += 1
+        neg0 = neg if neg0 is None else neg0
+        if neg == 0 and zero == 0:
+            return problem.solve_linear(g), delta, neg0, S, n
+        if delta >= _DELTA_MAX:
+            raise FloatingPointError(f"the Hessian stays indefinite up to the shift {delta:.1e} × its median "
+                                     "diagonal")
+        delta = (max(memory / 3, _DELTA_0) if delta == 0 else (8 if memory else 100) * delta)
 
 
-def _tries(opt, jump=False):
-    """The tries of :func:`_step`: [(options, label)]; for a ``jump`` the damped one last (``opt.jump_damped``)."""
-    exact = replace(opt, tangent="exact", line_search=opt.line_search is True)
-    tries = [(opt, "")] + ([(exact, " (exact retry)")] if opt.tangent == "mip" else [])
-    if opt.line_search == "retry":
-        tries.append((replace(exact, line_search=True), " (line-search retry)"))
-    if jump and opt.jump_damped:
-        tries.append((replace(exact, line_search=False, damping=True, max_iter=opt.jump_damped,
-                              stall=opt.jump_damped, fallback_stall=None), " (damped retry)"))
-    return tries
+def _negative_curvature(problem, S, delta, n_iter=8):
+    """A direction v of negative curvature of K (vᵀKv < 0) by inverse iteration with the positive definite
+    K + δS factorised by :func:`_corrected_step`: v ← (K + δS)⁻¹ S v converges to the eigenvector of the most
+    negative generalised eigenvalue of K v = λ S v.  Returns (v, vᵀKv) with vᵀSv = 1, or (None, 0) if no
+    negative curvature was found."""
+    rng = np.random.default_rng(1)
+    v = rng.standard_normal(problem.n_dofs) * (S > 0)
+    v /= math.sqrt(v @ (S * v))
+    curv = 0.0
+    for _ in range(n_iter):
+        w = problem.solve_linear(S * v)
+        nw = math.sqrt(w @ (S * w))
+        curv = (w @ (S * v)) / nw**2 - delta  # Rayleigh quotient of K: (K + δS) w = S v
+        v = w / nw
+    return (v, curv) if curv < 0 else (None, 0.0)
 
 
-def _first_try(opt, iterations, retry):
-    """The try of :func:`_step` to start the next step with: after a hard step (more than 10 Newton
-    iterations) that only the line-search retry converged, that retry (such steps come in runs: a part of
-    the structure snapping through), else the first."""
-    return retry if iterations > 10 and opt.line_search == "retry" and retry == len(_tries(opt)) - 1 else 0
+def minimise(problem, U0, lam, opt, U_prev=None, history=None):
+    """A stable equilibrium at fixed λ: the total potential energy Π minimised over the free DOFs from
+    ``U0`` (prescribed values imposed first), by Newton's method with inertia correction and a line search
+    on the exact Hessian K (Wächter & Biegler 2006, §3.1; Nocedal & Wright §3.4).
 
-
-_MIP_DIVERGENCE = 10.0  # residual growth that ends a mixed-integration-point attempt (solve retries exactly)
-
-
-def newton(problem, U0, lam, opt, U_prev=None, history=None):
-    """Newton iterations at fixed λ from ``U0`` (prescribed values imposed first), criteria of
-    :class:`NewtonOptions`.
+    Each iteration factorises K (LDLᵀ, :meth:`Problem.factorise`); where its inertia shows a negative (or
+    zero) pivot, K + δS with the smallest δ that makes it positive definite (:func:`_corrected_step`).  The
+    step p = −(K + δS)⁻¹g is then a direction of descent, and a backtracking line search takes the longest
+    α ∈ {1, ½, ¼, …} for which Π falls by at least 1e-4 α |gᵀp| (Armijo; up to the energy's round-off,
+    :func:`_noise`).  Where K is positive definite and the full step lowers Π, the iteration is Newton's.
+    The criteria of ``opt`` end it only at a state whose K has no negative pivot (a stable equilibrium); at
+    a stationary point that is not stable (a saddle) the step goes along a direction of negative curvature
+    (:func:`_negative_curvature`; Moré & Sorensen 1979) as far as Π keeps falling.
 
     Returns (U, out, iterations, residual norms, timings) — ``timings["criterion"]`` names the test that
-    ended the iterations — or raises FloatingPointError (divergence, NaN, no convergence).  The residual
-    norms are appended to ``history`` (a list, if given) as they are computed, so that they are known when
-    the iterations fail; the last is that of the state returned (for a fallback acceptance the accepted
-    iterate's, appended again after the try's last: the CSV's ``residual`` is the step's last norm).
+    ended the iterations — or raises FloatingPointError (no convergence in ``opt.max_iter`` iterations, NaN,
+    no descent).  The residual norms are appended to ``history`` (a list, if given) as they are computed.
     """
     U = problem.impose(U0, lam)
     U_prev = U0 if U_prev is None else U_prev
     hist = [] if history is None else history
-    t = dict(kernel_assembly=0.0, solve=0.0, noise=0.0)
-    du = np.zeros(problem.n_dofs)
+    t = dict(kernel_assembly=0.0, solve=0.0, noise=0.0, factorisations=0, line_search=0, negative_pivots=0,
+             negative_pivots_max=0, shifted=0)
     energy = opt.criterion == "energy"
-    mip = opt.tangent == "mip"
-    e0, noise, low, last_gain = None, None, 0, 0
-    best = (np.inf, None, None)
-    state = dict(mu=0.0)
-    # when imposing the prescribed values moved the start (a jump at the grips: the first step of a run),
-    # the first update's energy is the jump's, not the step's: the energy criterion is relative to the
-    # second update's then
+    # when imposing the prescribed values moved the start (the grips' jump at the first step of a run), the
+    # first update's energy is the jump's, not the step's: the energy criterion is relative to the second's
     jump = float(np.abs(problem.dofs(U) - problem.dofs(np.asarray(U0, dtype=float))).max(initial=0.0))
     first_e = 1 if jump > 1e-12 * problem.length_scale else 0
+    e0, low, memory, du = None, 0, 0.0, None  # du: the last update, if a full Newton step
+
+    def evaluate(V, order=2):
+        t0 = time.perf_counter()
+        o = problem.evaluate(V, lam, order=order)
+        t["kernel_assembly"] += time.perf_counter() - t0
+        return o
 
     def done(U, out, it, how):
         t["criterion"] = how
         return U, out, it, hist, t
 
+    out = evaluate(U)
+    t0 = time.perf_counter()
+    noise, e_noise = _noise(problem, U, lam, out)
+    e_tol = 10 * e_noise + 1e2 * np.finfo(float).eps * float(np.abs(out["energy"]).sum() + abs(out["external"]))
+    t["noise"] += time.perf_counter() - t0
     for it in range(opt.max_iter + 1):
-        t0 = time.perf_counter()
-        out = problem.evaluate(U, lam, order=2, mip=mip)
-        t["kernel_assembly"] += time.perf_counter() - t0
-        rfree = out["residual"][problem.free]
-        rn = float(np.linalg.norm(rfree))
+        g = out["residual"]
+        rn = float(np.linalg.norm(g[problem.free]))
         if not np.isfinite(rn):
             raise FloatingPointError("residual is NaN/inf")
         hist.append(rn)
-        ratio = _fallback_ratio(rfree, out["f_int"])
-        if ratio < 0.5 * best[0]:
-            last_gain = it
-        if ratio < best[0]:
-            best = (ratio, U, out)
+        t0 = time.perf_counter()
+        p, delta, neg0, S, nf = _corrected_step(problem, -g, memory)
+        t["solve"] += time.perf_counter() - t0
+        t["factorisations"] += nf
+        memory = delta if delta > 0 else memory
+        t["negative_pivots"], t["negative_pivots_max"] = neg0, max(t["negative_pivots_max"], neg0)
+        t["shifted"] += delta > 0
+        stable = neg0 == 0
         if energy:
-            if noise is None:
-                t0 = time.perf_counter()
-                noise = _noise(problem, U, lam, out)
-                t["noise"] += time.perf_counter() - t0
-            if rn <= opt.rtol * max(np.linalg.norm(out["f_int"]), out["load_norm"]):
-                return done(U, out, it, "residual")
+            small = rn <= opt.rtol * max(np.linalg.norm(out["f_int"]), out["load_norm"])
             low = low + 1 if (rn <= opt.noise_factor * noise and it >= 1) else 0
-            if low >= opt.noise_hits:
-                return done(U, out, it, "noise")
-        elif _converged(problem, out, du, U, U_prev, lam, it, opt):
-            return done(U, out, it, opt.criterion)
-        if it == opt.max_iter or it - last_gain >= opt.stall or (
-                opt.fallback_stall is not None and opt.fallback is not None
-                and it - last_gain >= opt.fallback_stall and best[0] <= opt.fallback):
-            break
-        if it >= 2 and rn > (_MIP_DIVERGENCE if mip else opt.divergence) * max(hist[0], 1e-300):
-            raise FloatingPointError(f"residual grew from {hist[0]:.3e} to {rn:.3e}")
-        du = _update(problem, U, lam, out, opt, t, state)
-        if opt.line_search is True:
-            U = _line_search(problem, U, du, lam, out)
+            e = abs(float(p @ g))
+            if e0 is None and it >= first_e:
+                e0 = e
+            tiny = e0 is not None and e <= opt.etol * e0 and it > first_e
+            if stable and (small or low >= opt.noise_hits):
+                return done(U, out, it, "residual" if small else "noise")
+            stationary = small or low >= opt.noise_hits or tiny
         else:
-            U = problem.nodal(problem.dofs(U) + du, U)
-        if energy:
-            e = abs(float(du @ out["residual"]))
-            e0 = e if (e0 is None and it >= first_e) else e0
-            if e0 is not None and e <= opt.etol * e0 and it > first_e:
-                t0 = time.perf_counter()
-                out = problem.evaluate(U, lam, order=1, mip=mip)
-                t["kernel_assembly"] += time.perf_counter() - t0
-                hist.append(float(np.linalg.norm(out["residual"][problem.free])))
-                return done(U, out, it + 1, "energy")
-    if opt.fallback is not None and best[0] <= opt.fallback:
-        its = len(hist) - 1
-        hist.append(float(np.linalg.norm(best[2]["residual"][problem.free])))  # the accepted iterate's, last
-        return done(best[1], best[2], its, "fallback")
-    raise FloatingPointError(f"no convergence in {len(hist) - 1} iterations (residuals "
-                             f"{['%.2e' % h for h in hist[-3:]]}"
-                             + (f", noise {noise:.2e})" if noise is not None else ")"))
-
-
-def _step(problem, guess, lam, opt, U_start, attempt, first=0, jump=False, failed=None, reserve=None):
-    """Newton at λ from ``guess``, then the retries ``opt`` asks for: the exact tangent after a failure with
-    the mixed-point one (its stresses can overshoot after a large first update), then the exact tangent with
-    a line search (``line_search="retry"``), and for a ``jump`` damped Newton (``opt.jump_damped``).
-    ``first`` > 0 (:func:`solve`: the try that converged the last hard step) goes first; if it ends only by the fallback acceptance, the others follow in their order and its
-    fallback is taken only if they all fail.  The damped try counts as failed when it ends by the fallback;
-    its result is then appended to ``reserve`` (a list, if given) as (fallback ratio, newton's tuple, index of
-    the try, λ, index of its entry in ``failed``).  ``attempt`` collects the residual norms of the last try,
-    ``failed`` (a list, if given) (iterations, seconds) of every try that failed.
-    Returns (newton's tuple with its criterion labelled with the retry, index of the try) or raises the last
-    FloatingPointError."""
-    tries = _tries(opt, jump)
-    first = min(first, len(tries) - 1)
-    order = [first] + [k for k in range(len(tries)) if k != first]
-    held = None  # the shortcut's fallback, the last resort
-    for n, k in enumerate(order):
-        if n or k:
-            problem.reset_linearisation()
-            attempt.clear()
-        o, label = tries[k]
-        t0, its = time.perf_counter(), None
-        try:
-            result = newton(problem, guess, lam, o, U_start, history=attempt)
-            if jump and opt.jump_damped and k == len(tries) - 1 and result[4]["criterion"] == "fallback":
-                ratio, its = _fallback_ratio(result[1]["residual"][problem.free], result[1]["f_int"]), result[2]
-                if reserve is not None:
-                    tim = {**result[4], "criterion": "fallback" + label}
-                    reserve.append((ratio, (*result[:3], list(result[3]), tim), k, lam,
-                                    len(failed) if failed is not None else None))
-                raise FloatingPointError(f"no convergence in {its} iterations of the damped retry (its best "
-                                         f"iterate, residual ratio {ratio:.2e}, held as the last resort)")
-        except FloatingPointError:
-            if failed is not None:
-                failed.append((max(len(attempt) - 1, 0) if its is None else its, time.perf_counter() - t0))
-            if n < len(order) - 1:
-                continue
-            if held is None:
-                raise
-            attempt[:] = held[0][3]
-            return held
-        result[4]["criterion"] += label
-        if n == 0 and first and result[4]["criterion"].startswith("fallback"):
-            held = ((*result[:3], list(result[3]), result[4]), k)
+            stationary = _converged(problem, out, du, U, U_prev, lam, it, opt)
+            if stationary and stable:
+                return done(U, out, it, opt.criterion)
+            tiny = False
+        if it == opt.max_iter:
+            break
+        E0 = _total(out)
+        if stationary and not stable:  # a saddle: leave it along negative curvature
+            t0 = time.perf_counter()
+            v, curv = _negative_curvature(problem, S, delta)
+            t["solve"] += time.perf_counter() - t0
+            if v is None:
+                raise FloatingPointError(f"a stationary point with {neg0} negative pivots and no direction "
+                                         "of negative curvature found")
+            U, out = _curvilinear(problem, U, lam, v if v @ g <= 0 else -v, E0, e_tol, t)
+            low, e0, du = 0, None, None
             continue
-        return result, k
+        slope = float(p @ g)  # gᵀp < 0
+        u, alpha = problem.dofs(U), 1.0
+        for k in range(31):
+            trial = problem.nodal(u + alpha * p, U)
+            try:
+                o = evaluate(trial, order=2 if k == 0 else 0)
+                E = _total(o)
+            except FloatingPointError:
+                E = math.inf
+            if E <= E0 + 1e-4 * alpha * slope + e_tol:
+                break
+            alpha /= 2
+        else:
+            raise FloatingPointError(f"no step along the descent direction lowers the energy (|gᵀp| = {-slope:.2e}, "
+                                     f"energy round-off {e_tol:.2e})")
+        t["line_search"] += k
+        if k:
+            o = evaluate(trial)
+        if tiny and stable and k == 0:  # the energy criterion: the Newton update is negligible, applied
+            return done(trial, o, it + 1, "energy")
+        U, out, du = trial, o, (p if delta == 0 and k == 0 else None)
+    raise FloatingPointError(f"no convergence in {len(hist) - 1} iterations (residuals "
+                             f"{['%.2e' % h for h in hist[-3:]]}, noise {noise:.2e})")
 
 
-def _jumps(opt, dl_max, left):
-    """The increment sizes |Δλ| of the jumps (``opt.jump`` × |dl_max|, at most ``left``), smallest first."""
-    return sorted({min(f * abs(dl_max), abs(left)) for f in opt.jump})
+def _curvilinear(problem, U, lam, v, E0, e_tol, t):
+    """U + α v for the α (doubling from a step of 1e-6 of the model size in translation) with the lowest
+    total energy Π, as long as Π falls (v a direction of descent or of negative curvature).  Returns the
+    state and its order-2 evaluation; FloatingPointError if no step lowers Π."""
+    u = problem.dofs(U)
+    tr = [i for i, c in enumerate(problem.comps) if c < 3]
+    scale = np.abs(v.reshape(problem.n_nodes, problem.bs)[:, tr]).max()
+    alpha = 1e-6 * problem.length_scale / max(scale, 1e-300)
+    best, E_best = None, E0 - e_tol
+    for _ in range(40):
+        trial = problem.nodal(u + alpha * v, U)
+        t0 = time.perf_counter()
+        try:
+            E = _total(problem.evaluate(trial, lam, order=0))
+        except FloatingPointError:
+            E = math.inf
+        t["kernel_assembly"] += time.perf_counter() - t0
+        if not E < E_best:
+            break
+        best, E_best = trial, E
+        alpha *= 2
+    if best is None:
+        raise FloatingPointError("no step along the direction of negative curvature lowers the energy")
+    t0 = time.perf_counter()
+    out = problem.evaluate(best, lam, order=2)
+    t["kernel_assembly"] += time.perf_counter() - t0
+    return best, out
 
 
 def _safeguarded(problem, secant, U_start, lam):
     """The secant prediction, unless its total potential energy at λ exceeds that of the last converged
     state (both with the prescribed values at λ): a secant of displacements stretches parts that rotate
-    (a roll-up under an end moment), and Newton then needs more iterations than from the last state."""
+    (a roll-up under an end moment), and the minimiser then needs more iterations than from the last state."""
     def energy(U):
         try:
-            o = problem.evaluate(problem.impose(U, lam), lam, order=0)
+            return _total(problem.evaluate(problem.impose(U, lam), lam, order=0))
         except FloatingPointError:
             return np.inf
-        return o["energy"].sum() + o["external"]
     return secant if energy(secant) <= energy(U_start) else U_start
 
 
-def _line_search(problem, U, du, lam, out):
-    """U + α du with the largest α ∈ {1, ½, …, 1/64} that does not raise the total potential energy."""
-    u = problem.dofs(U)
-    e0 = out["energy"].sum() + out["external"]
-    tol = 1e-12 * (abs(e0) + abs(out["residual"] @ du))
-    alpha = 1.0
-    for _ in range(6):
-        trial = problem.nodal(u + alpha * du, U)
-        try:
-            o = problem.evaluate(trial, lam, order=0)
-            if o["energy"].sum() + o["external"] <= e0 + tol:
-                return trial
-        except FloatingPointError:
-            pass
-        alpha /= 2
-    return problem.nodal(u + du, U)
+def _released(problem, old, new):
+    """Energy released by the step old → new (StepResults): the work of the reactions on the prescribed
+    DOFs and of the loads, by the trapezoidal rule, minus the change of the stored energy."""
+    du = problem.dofs(new.U) - problem.dofs(old.U)
+    fixed = problem.fixed
+    work = 0.5 * float((old.f_int[fixed] + new.f_int[fixed]) @ du[fixed])
+    work += 0.5 * (old.lam + new.lam) * float(problem.f_ext @ du)
+    return work - float(new.energy.sum() - old.energy.sum())
 
 
 def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None, lam0=0.0, history=None):
-    """Load-stepping Newton from λ = ``lam0`` to ``lam_end`` in nominally ``n_steps`` equal steps, starting
-    from state ``U0`` (default the reference state).
+    """Load stepping from λ = ``lam0`` to ``lam_end`` in nominally ``n_steps`` equal steps, starting from
+    state ``U0`` (default the reference state); each step a stable equilibrium by :func:`minimise`.
 
-    A failed step (no convergence, NaN, divergence, singular tangent) is retried with half the increment, at
-    most ``options.max_cuts`` times in a row and not below 1e-9 of the nominal increment; after a success the
-    increment grows by ``options.growth`` up to the nominal one; the last step lands exactly on ``lam_end``.
-    ``callback(result)`` is called with each converged :class:`StepResult` before the next step starts (write
-    results there).  When a step fails for good (after the jumps of ``options.jump``, if any, and no damped
-    jump held an iterate within the fallback: the last resort of ``options.jump_damped``),
-    :class:`ConvergenceError` reports the last converged step and λ, the residual norms of the last attempt
-    (``residuals``) and of every attempt (``attempts``), the cut-backs and jumps, and a ``suggestion``.
+    A failed step (no convergence in ``options.max_iter`` iterations, NaN) is retried with half the
+    increment, at most ``options.max_cuts`` times in a row and not below 1e-9 of the nominal increment;
+    after a success the increment grows by ``options.growth`` up to the nominal one; the last step lands
+    exactly on ``lam_end``.  ``callback(result)`` is called with each converged :class:`StepResult` before the
+    next step starts (write results there).  A step that fails after every cut-back stops the run with
+    :class:`ConvergenceError`, whose report holds the last converged step and λ, the residual norms of the
+    last attempt (``residuals``) and of every attempt (``attempts``), the cut-backs and a ``suggestion``.
 
     ``history`` (restart): the StepResults of an earlier run to continue (from its step 0).  The run goes on
     from the last (its U and λ replace ``U0``), numbers its steps on from there and takes the secant
     predictor from the last two; ``n_steps`` and ``lam_end`` are those of the whole run (λ starts at the
     history's first step) and the next increment is regrown from the history's last one, so the increments,
-    and with them the answers, are the uninterrupted run's (unless the last step was a jump; with
-    ``tangent="mip"`` the restart begins from a fresh linearisation, so the answers agree to the Newton
-    tolerance).
+    and with them the answers, are the uninterrupted run's.
 
-    Returns the list of StepResults (including the initial state as step 0, or the history); raises
-    ConvergenceError (every converged step already passed to ``callback``) when a step fails after every
-    cut-back or the steps crawl (``options.crawl``).  A linearised problem runs :func:`linear_solve` instead (``n_steps`` and
-    ``options`` unused).
+    Returns the list of StepResults (including the initial state as step 0, or the history).  A linearised
+    problem runs :func:`linear_solve` instead (``n_steps`` and ``options`` unused).
     """
     if problem.linearised:
         if U0 is not None or lam0 != 0 or history:
@@ -490,91 +412,53 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
             callback(results[0])
     span = lam_end - lam0
     dl_max = span / n_steps
-    dl, lam, cuts, crawling, attempts, jumps, n_jumps = dl_max, results[-1].lam, 0, 0, [], None, 0
-    failed = []  # (iterations, seconds) of the tries that failed since the last converged step
-    reserve = []  # the damped tries' fallback iterates since then (_step), the last resort
-    resume = tried = None  # the increment to go on with if no jump passes; the λ the jumps were tried from
+    dl, lam, cuts, attempts = dl_max, results[-1].lam, 0, []
+    failed = []  # (iterations, seconds) of the attempts that failed since the last converged step
     if len(results) > 1:  # a restart regrows the last increment as the uninterrupted run does
         dl = np.sign(span) * min(abs(results[-1].lam - results[-2].lam) * opt.growth, abs(dl_max))
-    first = _first_try(opt, results[-1].iterations, results[-1].timings.get("retry", 0))
+    t_step = None  # start of the first attempt at the next step
     while (lam_end - lam) * np.sign(span) > 1e-14 * abs(span):
         step = dl if abs(lam_end - lam) > abs(dl) * (1 + 1e-12) else lam_end - lam
         t0 = time.perf_counter()
+        t_step = t0 if t_step is None else t_step
         U_start = results[-1].U
-        guess = U_start  # (a jump past an instability starts from the last converged state)
-        if opt.predictor and prev is not None and jumps is None:
-            guess = U_start + (step / (results[-1].lam - prev.lam)) * (U_start - prev.U)
-            if opt.tangent == "exact":  # the mixed-point tangent continues best from the plain secant
-                guess = _safeguarded(problem, guess, U_start, lam + step)
+        guess = U_start
+        if opt.predictor and prev is not None:
+            guess = _safeguarded(problem, U_start + (step / (results[-1].lam - prev.lam)) * (U_start - prev.U),
+                                 U_start, lam + step)
         attempt = []
         try:
-            (Un, out, its, hist, tim), k = _step(problem, guess, lam + step, opt, U_start, attempt, first,
-                                                 jumps is not None, failed, reserve)
+            Un, out, its, hist, tim = minimise(problem, guess, lam + step, opt, U_start, history=attempt)
         except FloatingPointError as err:
-            problem.reset_linearisation()
+            failed.append((max(len(attempt) - 1, 0), time.perf_counter() - t0))
             attempts.append(dict(attempted_lambda=lam + step, error=str(err), residuals=attempt))
-            if jumps is None:
-                cuts += 1
-                cut = cuts <= opt.max_cuts and abs(step) / 2 > 1e-9 * abs(dl_max)  # (else λ no longer moves)
-                small = (opt.jump_cuts is not None
-                         and abs(step) <= abs(dl_max) * 2.0 ** (1 - opt.jump_cuts) * (1 + 1e-12))
-                if cut and (not small or not opt.jump or tried == lam):
-                    dl = step / 2
-                    continue
-                jumps = _jumps(opt, dl_max, lam_end - lam) if tried != lam else []
-                n_jumps, tried, resume = (len(jumps) or n_jumps), lam, (step / 2 if cut else None)
-            if jumps:
-                dl = np.sign(span) * jumps.pop(0)
+            cuts += 1
+            if cuts <= opt.max_cuts and abs(step) / 2 > 1e-9 * abs(dl_max):
+                dl = step / 2
                 continue
-            if resume is not None:  # no jump passed: cut back or crawl on
-                dl, jumps, resume = resume, None, None
-                while any(abs(lam + dl - a["attempted_lambda"]) <= 1e-12 * abs(span) for a in attempts) \
-                        and abs(dl) / 2 > 1e-9 * abs(dl_max):  # (a jump tried it)
-                    dl, cuts = dl / 2, cuts + 1
-                continue
-            if not reserve:
-                report = dict(last_converged_lambda=lam, last_converged_step=results[-1].step,
-                              attempted_lambda=lam + step, error=str(err), cut_backs=max(cuts - 1, 0),
-                              jumps=n_jumps, residuals=attempt, attempts=attempts,
-                              suggestion="use more load steps, displacement or arc-length control, "
-                                         "or check supports (a free rigid-body mode makes the tangent singular)")
-                raise ConvergenceError(f"step to lambda={lam + step:.6g} failed after {max(cuts - 1, 0)} cut-backs"
-                                       + (f" and {n_jumps} jumps" if n_jumps else "") + f": {err}",
-                                       report) from err
-            # the last resort: the damped jump whose best iterate came closest to equilibrium
-            _, (Un, out, its, hist, tim), k, lam_r, entry = min(reserve, key=lambda r: r[0])
-            step, jumps = lam_r - lam, []
-            t0 = time.perf_counter() - failed.pop(entry)[1]  # (its try no longer counts as failed)
+            report = dict(last_converged_lambda=lam, last_converged_step=results[-1].step,
+                          attempted_lambda=lam + step, error=str(err), cut_backs=cuts - 1, residuals=attempt,
+                          attempts=attempts,
+                          suggestion="use more load steps or iterations (NewtonOptions.max_iter), arc-length control "
+                                     "to follow a load-controlled path through a limit point, or check supports "
+                                     "(a free rigid-body mode makes the tangent singular)")
+            raise ConvergenceError(f"step to lambda={lam + step:.6g} failed after {cuts - 1} cut-backs: {err}",
+                                   report) from err
         lam += step
-        tim.update(retry=k, failed_tries=len(failed), failed_iterations=sum(f[0] for f in failed),
+        tim.update(failed_tries=len(failed), failed_iterations=sum(f[0] for f in failed),
                    failed_seconds=sum(f[1] for f in failed))
-        cuts, attempts, n_jumps, failed, reserve = 0, [], 0, [], []
-        if jumps is not None:
-            tim["criterion"] += " (jump)"
-        crawling = crawling + 1 if abs(step) < 1e-2 * abs(dl_max) else 0
-        prev = results[-1] if jumps is None else None  # no secant across a jump
-        jumps = resume = None
-        first = _first_try(opt, its, k)
+        cuts, attempts, failed = 0, [], []
+        prev = results[-1]
         tim["tangent_reversal"] = problem.tangent_reversal(Un)
+        res = StepResult(len(results), lam, Un, its, hist, out["energy"], out["external"], out["f_int"], 0.0, tim)
+        tim["released"] = _released(problem, prev, res)
+        tim["snap"] = int(tim["negative_pivots_max"] > 0 and tim["released"] > 1e-8 * abs(float(res.energy.sum())))
         tim["rebased"] = problem.update_frames(Un, opt.rebase, tim["tangent_reversal"])
-        res = StepResult(len(results), lam, Un, its, hist, out["energy"], out["external"], out["f_int"],
-                         time.perf_counter() - t0, tim)
+        res.seconds, t_step = time.perf_counter() - t_step, None
         results.append(res)
         if callback:
             callback(res)
-        left = abs(lam_end - lam)
         dl = np.sign(span) * min(abs(step) * opt.growth, abs(dl_max))
-        if crawling == opt.jump_after and opt.jump and left > 1e-14 * abs(span):  # crawling towards a fold
-            jumps, resume, tried = _jumps(opt, dl_max, left), dl, lam
-            n_jumps = len(jumps)
-            dl = np.sign(span) * jumps.pop(0)
-            continue
-        if crawling >= opt.crawl:
-            raise ConvergenceError(f"stuck at lambda={lam:.6g}: {crawling} consecutive steps below 1e-2 of the "
-                                   "nominal increment", dict(last_converged_lambda=lam, crawl=crawling,
-                                                             last_converged_step=res.step,
-                                                             suggestion="the path may pass an instability: try "
-                                                                        "arc-length control or damping"))
     return results
 
 

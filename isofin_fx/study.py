@@ -103,7 +103,7 @@ def _run_network(degree, n_elements, n_gauss, n_steps, options):
         raise ValueError("the network case takes no n_gauss (build_model sets the Gauss rule)")
     t0 = time.perf_counter()
     nm = _network_model(degree, n_elements)
-    opt = options or NewtonOptions.for_networks(etol=1e-14, noise_hits=2, fallback=None)  # verification settings
+    opt = options or NewtonOptions.for_networks()
     run = run_box_test(nm, "BIAX", NETWORK["strain"], n_steps or NETWORK["n_steps"], options=opt,
                        progress=False, xdmf=False)
     ok = run.error is None and abs(run.rows[-1]["strain"] - NETWORK["strain"]) <= 1e-12

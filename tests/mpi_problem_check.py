@@ -50,7 +50,7 @@ def network_case(name, out_dir):
         if MPI.COMM_WORLD.rank == 0:
             (out_dir / "voronoi" / "voronoi.checkpoint" / "step_000002.npz").unlink()
         MPI.COMM_WORLD.barrier()
-    run = run_box_test(nm, "BIAX", 0.01, 2, options=NewtonOptions.for_networks(etol=1e-14, noise_hits=2, fallback=None),
+    run = run_box_test(nm, "BIAX", 0.01, 2, options=NewtonOptions.for_networks(),
                        progress=False, out_dir=out_dir / ("voronoi" if name == "restart" else name),
                        name="voronoi" if name == "restart" else name, restart=name == "restart", xdmf=name != "restart")
     if run.error is not None:

@@ -13,7 +13,7 @@ def tiny_network(seed, comm):
     """voronoi_network(15, seed) (r = 5e-3) under BIAX to 0.5 % in one step: a row of its results."""
     net = voronoi_network(15, seed)
     run = run_box_test(build_model(net, radius=5e-3), "BIAX", 0.005, 1, progress=False, comm=comm,
-                       options=NewtonOptions.for_networks(etol=1e-14, noise_hits=2, fallback=None))
+                       options=NewtonOptions.for_networks())
     row = run.rows[-1]
     return dict(n_fibres=len(net.fibres), n_dofs=run.problem.n_dofs, sigma_x=row["sigma_x1_x_over_E"],
                 sigma_y=row["sigma_y1_y_over_E"], frac_membrane=row["frac_membrane"])

@@ -185,15 +185,16 @@ def test_mpi_two_ranks_match_serial(tmp_path):
         assert np.linalg.norm(two[key] - one[key]) <= 1e-12 * ref, key
 
 
-def test_diagonal_damping_adds_mu_abs_diag_and_keeps_no_memory():
-    """Levenberg–Marquardt damping A + μ|diag A| on a 200 000 × 200 000 matrix with diagonal entries of both
-    signs: the diagonal becomes d + μ|d| exactly (numpy, independently), the rows named unit get 1, the
-    off-diagonal entries stay, and damping again from the saved d with another μ gives d + μ'|d|; 100 calls
-    leave less than 1.6 MB (one Vec) more allocated on the C heap — a temporary Vec per call, which Debian's
-    petsc4py 3.18 never frees, would take 100 × 1.6 MB (measured: 0.0 MB with the reused work Vec, 153 MB per
-    100 calls of ``A.getDiagonal()``)."""
-    n, mu = 200_000, 0.37
-    d = np.random.default_rng(3).uniform(-2, 2, n)
+def test_diagonal_shift_adds_the_shift_and_keeps_no_memory():
+    """A shifted Hessian A + δS on a 200 000 × 200 000 matrix with diagonal entries of both signs: the diagonal
+    becomes d + s exactly (numpy, independently), the rows named unit get 1, the off-diagonal entries stay,
+    and shifting again from the saved d by another s' gives d + s'; 100 calls leave less than 1.6 MB (one Vec)
+    more allocated on the C heap — a temporary Vec per call, which Debian's petsc4py 3.18 never frees, would
+    take 100 × 1.6 MB (measured: 0.0 MB with the reused work Vec, 153 MB per 100 calls of
+    ``A.getDiagonal()``)."""
+    n = 200_000
+    rng = np.random.default_rng(3)
+    d, shift = rng.uniform(-2, 2, n), rng.uniform(0, 1, n)
     csr = sps.csr_matrix(sps.diags(d) + sps.csr_matrix(([5.0], ([0], [1])), shape=(n, n)))
     A = PETSc.Mat().createAIJ([n, n], csr=(csr.indptr.astype(PETSc.IntType), csr.indices.astype(PETSc.IntType),
                                          csr.data), comm=PETSc.COMM_SELF)
@@ -201,15 +202,15 @@ def test_diagonal_damping_adds_mu_abs_diag_and_keeps_no_memory():
     work = A.createVecLeft()
     saved = asm.get_diagonal(A, work)
     assert np.array_equal(saved, d)
-    asm.damp_diagonal(A, saved, mu, work)
-    assert np.array_equal(A.getDiagonal(work).array, d + mu * np.abs(d))
+    asm.shift_diagonal(A, saved, shift, work)
+    assert np.array_equal(A.getDiagonal(work).array, d + shift)
     assert A.getValue(0, 1) == 5.0
     unit = [7, 19]
-    asm.damp_diagonal(A, saved, 10 * mu, work, unit)
-    expected = d + 10 * mu * np.abs(d)
+    asm.shift_diagonal(A, saved, 10 * shift, work, unit)
+    expected = d + 10 * shift
     expected[unit] = 1.0
     assert np.array_equal(A.getDiagonal(work).array, expected)
     m0 = malloc_in_use_mb()
     for _ in range(100):
-        asm.damp_diagonal(A, asm.get_diagonal(A, work), 1e-12, work, unit)
+        asm.shift_diagonal(A, asm.get_diagonal(A, work), 1e-12 * shift, work, unit)
     assert malloc_in_use_mb() - m0 < n * 8 / 2 ** 20

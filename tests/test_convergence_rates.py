@@ -112,14 +112,14 @@ def test_undulated_linear_slope_matches_reaction_differences():
     assert k == pytest.approx((F[0] - F[1]) / (2e-4 * mat.E * sec.A), rel=1e-5)
 
 
-def test_tangent_times_needs_an_unconstrained_tangent_and_damp_a_tangent():
-    """tangent_times before any evaluate, or after solve_linear applied the constraints, and damp before any
+def test_tangent_times_needs_an_unconstrained_tangent_and_shift_a_tangent():
+    """tangent_times before any evaluate, or after solve_linear applied the constraints, and shift before any
     evaluate: RuntimeError."""
     pb = Problem(B.mainspring_scene(degree=2, n_elements=2))
     with pytest.raises(RuntimeError, match="tangent_times"):
         pb.tangent_times(np.zeros(pb.n_dofs))
-    with pytest.raises(RuntimeError, match="damp needs"):
-        pb.damp(1.0)
+    with pytest.raises(RuntimeError, match="shift needs"):
+        pb.shift(1.0)
     out = pb.evaluate(np.zeros((pb.n_nodes, 4)), 1.0, order=2)
     pb.solve_linear(-out["residual"])
     with pytest.raises(RuntimeError, match="tangent_times"):
@@ -127,32 +127,42 @@ def test_tangent_times_needs_an_unconstrained_tangent_and_damp_a_tangent():
     assert pb.timings["solves"] == 1
 
 
-def test_damping_again_after_a_solve_equals_a_fresh_tangent_damped():
-    """Levenberg–Marquardt after a rejected update: damp(μ₂) after a solve with damp(μ₁) resets the diagonal
-    from the saved undamped one with the constraints kept, and the next solve refactorises.  The update
-    equals that of a freshly evaluated tangent damped with μ₂ to 1e-14 relative (the same matrix; measured:
-    identical), differs from the μ₁ update (by 1e-3 relative at least), and costs one factorisation, not an
-    evaluation; a negative or NaN μ: ValueError."""
+def test_shifting_again_after_a_solve_equals_a_fresh_tangent_shifted():
+    """The inertia correction raising its shift: shift(δ₂) after a solve with shift(δ₁) resets the diagonal from
+    the saved unshifted one with the constraints kept, and the next solve refactorises.  The update equals that
+    of a freshly evaluated tangent shifted by δ₂ to 1e-14 relative (the same matrix; measured: identical),
+    differs from the δ₁ update (by 1e-3 relative at least), and costs one factorisation, not an evaluation.
+    The scale S is the median |diagonal| of the free translations (one number) and of the free twists (another),
+    zero on the constrained DOFs (numpy on the dense tangent, independently).  A negative or NaN δ: ValueError."""
     pb = Problem(B.mainspring_scene(degree=3, n_elements=8))
     U = np.random.default_rng(5).normal(0.0, 1e-3, (pb.n_nodes, 4))
     out = pb.evaluate(U, 1.0, order=2)
-    pb.damp(1e-2)
+    diag = np.array([pb.tangent_times(np.eye(pb.n_dofs)[i])[i] for i in range(pb.n_dofs)])
+    S = pb.shift(1e-2)
     du1 = pb.solve_linear(-out["residual"])
-    pb.damp(1.0)
+    pb.shift(1.0)
     du2 = pb.solve_linear(-out["residual"])
     evaluations = pb.timings["evaluations"]
     out = pb.evaluate(U, 1.0, order=2)
-    pb.damp(1.0)
+    pb.shift(1.0)
     fresh = pb.solve_linear(-out["residual"])
     assert np.linalg.norm(du2 - fresh) <= 1e-14 * np.linalg.norm(fresh)
     assert np.linalg.norm(du2 - du1) >= 1e-3 * np.linalg.norm(du1)
     assert (evaluations, pb.timings["factorisations"]) == (1, 3)
+    free = np.zeros(pb.n_dofs, bool)
+    free[pb.free] = True
+    comp = np.tile(pb.comps, pb.n_nodes)
+    for group in (comp < 3, comp == 3):
+        sel = group & free
+        if sel.any():
+            assert np.all(S[sel] == pytest.approx(np.median(np.abs(diag[sel])), rel=1e-14))
+    assert np.all(S[~free] == 0.0)
     for bad in (-1.0, np.nan):
-        with pytest.raises(ValueError, match="damping mu"):
-            pb.damp(bad)
+        with pytest.raises(ValueError, match="shift delta"):
+            pb.shift(bad)
     pb.close()
     with pytest.raises(RuntimeError, match="closed"):
-        pb.damp(1.0)
+        pb.shift(1.0)
 
 
 def test_dropped_and_closed_problems_free_their_petsc_memory():

@@ -165,39 +165,3 @@ def test_scale_invariance_length(factor):
         _tip_force_cantilever(factor, 1e-2 * factor, 1e6, 3.0)
     assert tb[-1].U[nb, :3] / factor == pytest.approx(ta[-1].U[na, :3], rel=1e-10)
     assert tb[-1].energy.sum() / factor**3 == pytest.approx(ta[-1].energy.sum(), rel=1e-10)
-
-
-def test_fallback_stall_ends_a_try_that_no_longer_gains():
-    """The 45° bend in one load step with an unreachable tolerance (rtol = 1e-30, utol = 0): Newton reaches
-    the round-off floor at iteration 15 (residual 4e-8 from 6e2, ≤ 1e-12 of the largest) and then wanders in
-    the noise.  With ``fallback_stall=3`` the try stops 3 iterations after the best residual ratio last halved
-    — at the floor or a few noise iterations later, long before the stall limit (30) — and accepts the best
-    iterate ("fallback"), which is the equilibrium of the default one-step solve to 1e-10; without, it wanders
-    on for 30 iterations or more (to ``max_iter`` = 40 on one machine; on another to iteration 39, where a noise
-    iterate fell below the tight test's round-off floor: rounding decides); with ``fallback=None`` there is
-    nothing to accept: it fails, or ends at such a noise iterate.  A fallback step's residual history ends
-    with the accepted iterate's norm (the CSV's ``residual``), exactly one of the try's."""
-    from isofin_fx.solvers import newton
-
-    scene = B.bend45_scene()
-    ref = solve(Problem(scene), n_steps=1)[-1].U
-    opt = NewtonOptions(rtol=1e-30, utol=0.0, fallback=5e-3, max_iter=40)
-    for stall in (3, None):
-        pb = Problem(scene)
-        U, out, its, hist, t = newton(pb, np.zeros((pb.n_nodes, 4)), 1.0, replace(opt, fallback_stall=stall))
-        floor = int(np.argmax(np.array(hist) <= 1e-12 * max(hist)))  # the first iterate at the round-off floor
-        assert floor >= 10
-        if stall:
-            assert t["criterion"] == "fallback" and floor + 3 <= its < 30
-            # the history ends with the accepted iterate's residual (not the last iterate's)
-            assert hist[-1] == np.linalg.norm(out["residual"][pb.free]) and hist[-1] in hist[:-1]
-            assert len(hist) == its + 2
-        else:  # until a noise iterate dips below the round-off floor of the tight test, or the limits
-            assert t["criterion"] in ("fallback", "tight") and its >= 30
-        assert np.abs(U - ref).max() <= 1e-10 * np.abs(ref).max()
-    pb = Problem(scene)  # no fallback: the try fails, or ends when a noise iterate dips below the floor
-    try:
-        *_, t = newton(pb, np.zeros((pb.n_nodes, 4)), 1.0, replace(opt, fallback=None, fallback_stall=3))
-        assert t["criterion"] == "tight"
-    except FloatingPointError as err:
-        assert "no convergence in" in str(err)

@@ -39,27 +39,3 @@ def test_mip_hessian_is_exact_at_the_linearisation_point_and_tends_to_it_at_seco
         diffs.append(np.abs(H - He).max())
     rate = np.log2(diffs[0] / diffs[1])
     assert rate == pytest.approx(2.0, abs=0.1)  # σ_mip − σ = k (e + ∇e·Δq − e(q + Δq)) = O(Δq²)
-
-
-def _cantilever():
-    """r/L = 1e-3 (EA/EI = 4e6) cantilever, tip load P L²/EI = 3 transverse plus a small axial pull."""
-    m = Model()
-    sec, mat = circular_section(1e-3), Material(1e6, 0.3)
-    n = m.add_patch(B.straight_patch(1.0, 4, 12), sec, mat)
-    s = Scene(m)
-    s.clamp(0)
-    EI = mat.E * sec.I2
-    s.load(n[-1], (0, 1, 2), (0.1 * EI, 3.0 * EI, 0.5 * EI))
-    return s, n[-1]
-
-
-def test_mip_newton_converges_to_the_exact_newton_solution_in_fewer_iterations():
-    out = {}
-    for tangent in ("exact", "mip"):
-        s, tip = _cantilever()
-        res = solve(Problem(s), n_steps=3, options=NewtonOptions(tangent=tangent))
-        out[tangent] = (res[-1].U[tip, :3], sum(r.iterations for r in res[1:]))
-    ue, um = out["exact"][0], out["mip"][0]
-    assert np.abs(um - ue).max() <= 1e-10 * np.abs(ue).max()
-    assert out["mip"][1] < out["exact"][1]
-

@@ -19,7 +19,7 @@ from isofin_fx.problem import Problem
 from isofin_fx.solvers import NewtonOptions, solve
 from reference_data import reference_network
 
-TIGHT = NewtonOptions.for_networks(etol=1e-14, noise_hits=2, fallback=None)  # verification settings
+TIGHT = NewtonOptions.for_networks()  # verification settings
 
 
 def _bars():
@@ -212,15 +212,14 @@ def _independent_two_fibre_bridges(run):
 
 
 def test_progress_lines_show_the_face_balance_where_it_exceeds_the_flag():
-    """A 10-seed network (generator seed 3) under BIAX to 10 % in 5 increments with loose settings (4 Newton
-    iterations a try, fallback at a residual ratio of 0.2): its steps end with face balances from 1e-10 to 1e-1
-    (the loose fallback states); the progress line of a step shows "(face balance b)" exactly where the row's
+    """A 10-seed network (generator seed 3) under BIAX to 10 % in 5 increments with the reference code's loose
+    criterion (``criterion="paper"``): its steps end with face balances on both sides of 1e-4; the progress line of a step shows "(face balance b)" exactly where the row's
     ``balance_rel`` (from the face forces) exceeds ``BALANCE_FLAG`` = 1e-4, with b that value to the 2 digits
     printed."""
     nm = build_model(voronoi_network(10, 3), radius=1e-3, degree=3, h=0.1)
     lines = StringIO()
     run = run_box_test(nm, "BIAX", 0.1, 5, xdmf=False, stream=lines,
-                       options=NewtonOptions.for_networks(max_iter=4, fallback=0.2))
+                       options=NewtonOptions(criterion="paper"))
     assert run.error is None and BALANCE_FLAG == 1e-4
     steps = [ln for ln in lines.getvalue().splitlines() if " step " in ln]
     assert len(steps) == len(run.rows)

@@ -10,7 +10,7 @@ from isofin_fx.junctions import Undulation, build_model
 from isofin_fx.network import FibreNetwork, voronoi_network
 from isofin_fx.solvers import NewtonOptions
 
-TIGHT = NewtonOptions.for_networks(etol=1e-14, noise_hits=2, fallback=None)  # verification settings
+TIGHT = NewtonOptions.for_networks()  # verification settings
 
 
 @pytest.mark.parametrize("undulated", [False, True], ids=["straight", "undulated"])

@@ -1,0 +1,141 @@
+"""Equilibrium as energy minimisation (solvers.minimise): only stable states are accepted, a structure that
+loses stability under displacement control snaps through to the stable branch the energy leads to, and a
+state started exactly at an unstable equilibrium is moved off it."""
+import numpy as np
+import pytest
+
+from isofin_fx import curves
+from isofin_fx.model import Material, Model, circular_section
+from isofin_fx.problem import Problem
+from isofin_fx.scene import Scene
+from isofin_fx.solvers import NewtonOptions, minimise, solve
+
+H, LS, DROP = 0.1, 1.0, 0.8  # crown height of the truss, spring length, prescribed drop of the spring's top
+EA_BAR, EA_SPRING = 1e3, 1.0
+
+
+def _truss_with_spring():
+    """Von Mises truss of two degree-1 bars (∓1, 0)–(0, H) under a vertical bar ("spring", EA_SPRING ≪
+    EA_BAR) from the crown down to (0, H − LS), whose end is pulled down by λ·DROP (displacement control);
+    feet pinned, crown on a vertical roller (u_x = u_z = 0), cable effects (membrane only)."""
+    m = Model()
+    mat = Material(1e6, 0.3)
+    bar = circular_section(np.sqrt(EA_BAR / (1e6 * np.pi)))
+    spring = circular_section(np.sqrt(EA_SPRING / (1e6 * np.pi)))
+    left = m.add_patch(curves.line([-1, 0, 0], [0, H, 0], degree=1, n_elements=1), bar, mat)
+    crown = left[-1]
+    right = m.add_patch(curves.line([0, H, 0], [1, 0, 0], degree=1, n_elements=1), bar, mat, shared={0: crown})
+    top = m.add_patch(curves.line([0, H, 0], [0, H - LS, 0], degree=1, n_elements=1), spring, mat,
+                      shared={0: crown})[-1]
+    s = Scene(m, effects="cable")
+    s.fix([left[0], right[-1]], (0, 1, 2))
+    s.fix(crown, (0, 2))
+    s.fix(top, (0, 1, 2), (0.0, -DROP, 0.0))
+    return s, crown, top
+
+
+def _exact_energy(w, d):
+    """Π(w; d) of the truss with spring: crown displacement w (along y), spring end displaced by −d; bars with the
+    model's membrane energy ½ EA L₀ ε² of the Green–Lagrange strain ε = (L² − L₀²)/(2L₀²)."""
+    def bar(L, L0, EA):
+        return 0.5 * EA * L0 * ((L * L - L0 * L0) / (2 * L0 * L0)) ** 2
+    L0 = np.hypot(1.0, H)
+    return 2 * bar(np.hypot(1.0, H + w), L0, EA_BAR) + bar(LS + d + w, LS, EA_SPRING)
+
+
+def _exact_path(ds):
+    """The quasi-static path w(d) at the drops ``ds``: at each d the local minimum of Π(·; d) reached from the
+    previous one by descent (found on a fine grid, refined by Newton on dΠ/dw); where that minimum has gone
+    (past the fold), the one the energy falls to.  Independent of the package's solvers."""
+    w = np.linspace(-3 * H, H, 40001)
+    path, w_prev = [], 0.0
+    for d in ds:
+        E = _exact_energy(w, d)
+        k = int(np.argmin(np.abs(w - w_prev)))
+        while True:  # steepest descent on the grid from the previous minimum
+            j = k - 1 if (k > 0 and E[k - 1] < E[k]) else (k + 1 if (k + 1 < len(w) and E[k + 1] < E[k]) else k)
+            if j == k:
+                break
+            k = j
+        x = w[k]
+        for _ in range(50):  # Newton on the exact derivative, by central differences of Π
+            h = 1e-6
+            g = (_exact_energy(x + h, d) - _exact_energy(x - h, d)) / (2 * h)
+            c = (_exact_energy(x + h, d) - 2 * _exact_energy(x, d) + _exact_energy(x - h, d)) / h**2
+            x -= g / c
+        path.append(x)
+        w_prev = x
+    return np.array(path)
+
+
+def test_truss_under_displacement_control_snaps_to_the_stable_far_branch():
+    """The spring (stiffness EA_SPRING/LS = 1) is softer than the truss's most negative stiffness
+    (−9.85 at w = −H), so pulling the spring's end down past d* ≈ 0.44 (the limit force ≈ 0.385 EA_BAR H³) makes the truss
+    snap through to its inverted branch, although the run is displacement-controlled.  In 20 steps to d = 0.8
+    every accepted state is the exact quasi-static path's (1e-8 of H; measured 1e-11), every state is stable
+    (no negative pivot of the Hessian at the accepted state), exactly one step is marked as a snap-through —
+    the one across d* —, it met negative pivots, and the energy it released equals the exact one (the
+    trapezoidal work at the spring's end minus the change of the exact stored energy) to 1e-6 relative, while
+    every other step releases less than 1e-3 of it."""
+    s, crown, top = _truss_with_spring()
+    pb = Problem(s)
+    res = solve(pb, n_steps=20, lam_end=1.0, options=NewtonOptions())
+    lam = np.array([r.lam for r in res])
+    w = np.array([r.U[crown, 1] for r in res])
+    ref = _exact_path(lam * DROP)
+    assert np.abs(w - ref).max() <= 1e-8 * H
+    assert ref[-1] < -2 * H  # the far (inverted) branch
+    assert all(r.timings["negative_pivots"] == 0 for r in res[1:])
+    snaps = [r.step for r in res[1:] if r.timings["snap"]]
+    assert len(snaps) == 1
+    k = snaps[0]
+    assert ref[k - 1] > -H > ref[k] and res[k].timings["negative_pivots_max"] > 0
+    d = lam * DROP
+    force = [(_exact_energy(ref[i], d[i] + 1e-6) - _exact_energy(ref[i], d[i] - 1e-6)) / 2e-6 for i in (k - 1, k)]
+    exact = 0.5 * (force[0] + force[1]) * (d[k] - d[k - 1]) - (_exact_energy(ref[k], d[k])
+                                                              - _exact_energy(ref[k - 1], d[k - 1]))
+    assert res[k].timings["released"] == pytest.approx(exact, rel=1e-6)
+    assert max(abs(r.timings["released"]) for r in res[1:] if r.step != k) <= 1e-3 * exact
+
+
+def _column(delta):
+    """Planar pinned–pinned column (p = 4, 16 elements, r = 1e-2, L = 1) along x, the right end pushed in by
+    δ·λ along −x: straight and uniformly compressed is an equilibrium at every λ, unstable beyond Euler's
+    shortening δ_E = π² I / (A L) (the straight state's compressive force reaching π²EI/L²)."""
+    m = Model()
+    sec, mat = circular_section(1e-2), Material(1e6, 0.3)
+    nodes = m.add_patch(curves.line([0, 0, 0], [1, 0, 0], degree=4, n_elements=16), sec, mat)
+    s = Scene(m)
+    s.pin(nodes[0])
+    s.fix(nodes[-1], (0, 1, 2), (-delta, 0.0, 0.0))
+    return s, sec, nodes
+
+
+def test_a_start_exactly_at_an_unstable_equilibrium_is_left_for_a_stable_buckled_state():
+    """The column shortened by δ = 1.2 δ_E, started exactly at the straight, uniformly compressed state (an
+    equilibrium: its residual is at round-off, within 1e-10 of the axial force (measured 7e-12); the Hessian has one negative pivot):
+    minimise leaves it along the direction of negative curvature and ends at a stable state (a fresh
+    factorisation at it has no negative pivot) of lower energy, buckled with the mid-span deflection of the
+    elastica, a ≈ (2/π)√(L(δ − δ_E)) for a shortening just past Euler's, within 5 % (the first-order
+    expansion's own error: O((δ − δ_E)/δ_E) = 20 %·… of the correction, measured 2 %)."""
+    sec = circular_section(1e-2)
+    d_e = np.pi**2 * sec.I3 / sec.A
+    delta = 1.2 * d_e
+    s, sec, nodes = _column(delta)
+    pb = Problem(s)
+    X = s.model.X
+    U0 = np.zeros((pb.n_nodes, 4))
+    U0[:, 0] = -delta * X[:, 0]  # the uniformly compressed straight state
+    out = pb.evaluate(U0, 1.0, order=2)
+    axial = abs(pb.reactions(out["f_int"], [nodes[-1]])[0])
+    assert np.linalg.norm(out["residual"][pb.free]) <= 1e-10 * axial
+    assert pb.factorise()[0] == 1
+    U, out1, its, hist, tim = minimise(pb, U0, 1.0, NewtonOptions())
+    assert tim["negative_pivots"] == 0 and tim["negative_pivots_max"] == 1
+    check = Problem(_column(delta)[0])
+    o = check.evaluate(U, 1.0, order=2)
+    assert check.factorise() == (0, 0)
+    assert np.linalg.norm(o["residual"][check.free]) <= 1e-8 * axial
+    assert o["energy"].sum() < out["energy"].sum() * (1 - 1e-3)
+    mid = np.abs(U[:, 1]).max()
+    assert mid == pytest.approx(2 / np.pi * np.sqrt(delta - d_e), rel=0.05)
