@@ -71,7 +71,9 @@ class NewtonOptions:
     max_cuts: int = 8
     growth: float = 2.0
     predictor: bool = True
+    tangent: str = "exact"
     rebase: float = 1.0
+    stable: bool = True
 
     def __post_init__(self):
         if self.criterion not in ("tight", "paper", "energy"):
@@ -86,6 +88,8 @@ class NewtonOptions:
                 raise ValueError(f"{name} must be an integer >= {0 if name == 'max_cuts' else 1}, got {v!r}")
         if not self.growth >= 1:
             raise ValueError(f"growth must be >= 1, got {self.growth}")
+        if self.tangent not in ("exact", "mip"):
+            raise ValueError(f"unknown tangent {self.tangent!r}; use 'exact' or 'mip'")
         if self.rebase is not None and not (-1 < self.rebase <= 1):
             raise ValueError(f"rebase must be None or a cosine in (-1, 1], got {self.rebase}")
 
@@ -169,18 +173,19 @@ _DELTA_0 = 1e-10    # first inertia-correction shift δ (× the median stiffness
 _DELTA_MAX = 1e6    # a shift beyond this means no descent is possible
 
 
-def _corrected_step(problem, g, memory):
+def _corrected_step(problem, g, memory, correct=True):
     """The step p of (K + δS) p = −g (S of :meth:`Problem.shift`) with δ = 0 if K is positive definite, else
     the smallest δ of the sequence δ₀ = max(memory/3, _DELTA_0), 8ⁱδ₀ (100ⁱδ₀ while no shift is known) that
     makes K + δS positive definite: the inertia correction of Wächter & Biegler (2006, §3.1), read from the
-    LDLᵀ factorisation's pivots.  Returns (p, δ, negative pivots of K itself, S, factorisations)."""
+    LDLᵀ factorisation's pivots (``correct=False``: Newton's step, δ = 0 whatever the inertia).  Returns
+    (p, δ, negative pivots of K itself, S, factorisations)."""
     delta, n, neg0 = 0.0, 0, None
     while True:
         S = problem.shift(delta)
         neg, zero = problem.factorise()
         n += 1
         neg0 = neg if neg0 is None else neg0
-        if neg == 0 and zero == 0:
+        if neg == 0 or not correct:
             return problem.solve_linear(g), delta, neg0, S, n
         if delta >= _DELTA_MAX:
             raise FloatingPointError(f"the Hessian stays indefinite up to the shift {delta:.1e} × its median "
@@ -235,9 +240,13 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
     first_e = 1 if jump > 1e-12 * problem.length_scale else 0
     e0, low, memory, du = None, 0, 0.0, None  # du: the last update, if a full Newton step
 
+    mip = [opt.tangent == "mip" and problem.dof_set == "spatial"]  # (switched off to certify a state)
+    if mip[0]:
+        problem.reset_linearisation()
+
     def evaluate(V, order=2):
         t0 = time.perf_counter()
-        o = problem.evaluate(V, lam, order=order)
+        o = problem.evaluate(V, lam, order=order, mip=mip[0])
         t["kernel_assembly"] += time.perf_counter() - t0
         return o
 
@@ -250,23 +259,31 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
     noise, e_noise = _noise(problem, U, lam, out)
     e_tol = 10 * e_noise + 1e2 * np.finfo(float).eps * float(np.abs(out["energy"]).sum() + abs(out["external"]))
     t["noise"] += time.perf_counter() - t0
+    recheck = False  # the same state again (the exact Hessian, or the watchdog's reference)
+    # the watchdog (Chamberlain et al. 1982): Newton steps are taken in full while the Hessian is positive
+    # definite, Π checked only against the last reference state (U, out, Π, Newton slope gᵀp there, free steps
+    # since); after _WATCHDOG steps without sufficient decrease, or where the Hessian is indefinite, the
+    # iteration goes back to the reference and goes on monotone (line search)
+    watch = [U, out, _total(out), None, 0]
     for it in range(opt.max_iter + 1):
         g = out["residual"]
         rn = float(np.linalg.norm(g[problem.free]))
         if not np.isfinite(rn):
             raise FloatingPointError("residual is NaN/inf")
-        hist.append(rn)
+        if not recheck:
+            hist.append(rn)
         t0 = time.perf_counter()
-        p, delta, neg0, S, nf = _corrected_step(problem, -g, memory)
+        p, delta, neg0, S, nf = _corrected_step(problem, -g, memory, opt.stable)
         t["solve"] += time.perf_counter() - t0
         t["factorisations"] += nf
         memory = delta if delta > 0 else memory
         t["negative_pivots"], t["negative_pivots_max"] = neg0, max(t["negative_pivots_max"], neg0)
         t["shifted"] += delta > 0
-        stable = neg0 == 0
+        stable = neg0 == 0 or not opt.stable
         if energy:
             small = rn <= opt.rtol * max(np.linalg.norm(out["f_int"]), out["load_norm"])
-            low = low + 1 if (rn <= opt.noise_factor * noise and it >= 1) else 0
+            if not recheck:
+                low = low + 1 if (rn <= opt.noise_factor * noise and it >= 1) else 0
             e = abs(float(p @ g))
             if e0 is None and it >= first_e:
                 e0 = e
@@ -279,6 +296,11 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
             if stationary and stable:
                 return done(U, out, it, opt.criterion)
             tiny = False
+        recheck = False
+        if stationary and mip[0]:  # certify with the exact Hessian (the mixed-point one is not ∇²Π)
+            mip[0], recheck = False, True
+            out = evaluate(U)
+            continue
         if it == opt.max_iter:
             break
         E0 = _total(out)
@@ -292,7 +314,38 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
             U, out = _curvilinear(problem, U, lam, v if v @ g <= 0 else -v, E0, e_tol, t)
             low, e0, du = 0, None, None
             continue
+        if not opt.stable:  # Newton's iteration
+            U, du = problem.nodal(problem.dofs(U) + p, U), p
+            out = evaluate(U)
+            if tiny:
+                return done(U, out, it + 1, "energy")
+            continue
         slope = float(p @ g)  # gᵀp < 0
+        if watch is not None and watch[3] is None:  # at the reference: its Newton slope
+            watch[3] = slope
+        if watch is not None and not (stable and delta == 0):  # the Hessian is indefinite: monotone from now on
+            watch = None if watch[0] is U else _watchdog_back(watch, E0, e_tol)
+            if watch is not None:
+                U, out, watch, du, recheck = watch[0], evaluate(watch[0]), None, None, True
+                continue
+        if watch is not None:  # a free Newton step; Π is checked against the reference's only
+            trial = problem.nodal(problem.dofs(U) + p, U)
+            try:
+                o = evaluate(trial)
+                E = _total(o)
+            except FloatingPointError:
+                o, E = None, math.inf
+            if E <= watch[2] + 1e-4 * watch[3] + e_tol:  # sufficient decrease: the new reference
+                watch = [trial, o, E, None, 0]
+            elif np.isfinite(E) and watch[4] + 1 < _WATCHDOG:
+                watch[4] += 1
+            else:  # back to the reference, monotone from there
+                U, out, watch, du, recheck = watch[0], evaluate(watch[0]), None, None, True
+                continue
+            if tiny and stable:
+                return done(trial, o, it + 1, "energy")
+            U, out, du = trial, o, p
+            continue
         u, alpha = problem.dofs(U), 1.0
         for k in range(31):
             trial = problem.nodal(u + alpha * p, U)
@@ -317,16 +370,26 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
                              f"{['%.2e' % h for h in hist[-3:]]}, noise {noise:.2e})")
 
 
+_WATCHDOG = 10  # free Newton steps without sufficient decrease before the watchdog goes back
+
+
+def _watchdog_back(watch, E, e_tol):
+    """The watchdog's reference to go back to from a state of energy E, or None if E has decreased enough
+    (the state itself is then the start of the monotone phase)."""
+    return None if E <= watch[2] + 1e-4 * watch[3] + e_tol else watch
+
+
 def _curvilinear(problem, U, lam, v, E0, e_tol, t):
-    """U + α v for the α (doubling from a step of 1e-6 of the model size in translation) with the lowest
-    total energy Π, as long as Π falls (v a direction of descent or of negative curvature).  Returns the
-    state and its order-2 evaluation; FloatingPointError if no step lowers Π."""
+    """U + α v for the α with the lowest total energy Π among α = α₀·2ᵏ (α₀: a translation of 1e-8 of the
+    model size), doubling until Π rises again above its lowest value (v a direction of negative curvature:
+    Π falls as α² at first, below the energy's round-off e_tol for the smallest α).  Returns the state and
+    its order-2 evaluation; FloatingPointError if no α lowers Π by more than its round-off."""
     u = problem.dofs(U)
     tr = [i for i, c in enumerate(problem.comps) if c < 3]
     scale = np.abs(v.reshape(problem.n_nodes, problem.bs)[:, tr]).max()
-    alpha = 1e-6 * problem.length_scale / max(scale, 1e-300)
-    best, E_best = None, E0 - e_tol
-    for _ in range(40):
+    alpha = 1e-8 * problem.length_scale / max(scale, 1e-300)
+    best, E_best = None, E0
+    for _ in range(60):
         trial = problem.nodal(u + alpha * v, U)
         t0 = time.perf_counter()
         try:
@@ -334,11 +397,12 @@ def _curvilinear(problem, U, lam, v, E0, e_tol, t):
         except FloatingPointError:
             E = math.inf
         t["kernel_assembly"] += time.perf_counter() - t0
-        if not E < E_best:
+        if E < E_best:
+            best, E_best = trial, E
+        elif E > E_best + e_tol or not np.isfinite(E):
             break
-        best, E_best = trial, E
         alpha *= 2
-    if best is None:
+    if best is None or E_best >= E0 - e_tol:
         raise FloatingPointError("no step along the direction of negative curvature lowers the energy")
     t0 = time.perf_counter()
     out = problem.evaluate(best, lam, order=2)

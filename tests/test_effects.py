@@ -10,6 +10,7 @@ from isofin_fx.scene import Scene, infer_effects
 from isofin_fx.solvers import NewtonOptions, arc_length, solve
 
 TIGHT = NewtonOptions(rtol=1e-13)  # compare models well below the 1e-9 asked for
+NEWTON = NewtonOptions(rtol=1e-13, stable=False)  # planar scenes in spatial kinematics: the planar branch
 
 
 def test_inference_names_the_reason():
@@ -29,12 +30,15 @@ def test_inference_names_the_reason():
 
 def _tip_path(scene, effects, n_steps):
     pb = Problem(scene, effects=effects)
-    res = solve(pb, n_steps=n_steps, options=TIGHT)
+    res = solve(pb, n_steps=n_steps, options=NEWTON)
     return pb, np.array([r.U[:, :3] for r in res]), np.array([r.energy.sum() for r in res])
 
 
 def test_mainspring_planar_equals_spatial():
-    """Full circle: planar (2 DOFs/node) and spatial (4 DOFs/node) states and energies agree to 1e-9."""
+    """Full circle: planar (2 DOFs/node) and spatial (4 DOFs/node) states and energies agree to 1e-9, the
+    spatial run on the planar branch by Newton's iteration (``stable=False``): past a quarter turn the planar
+    roll-up is unstable out of its plane in the spatial model (the Hessian's lowest eigenvalue is −1e-8 of its
+    median diagonal at 0.252 turns), so a minimising run leaves the plane."""
     p2, u2, e2 = _tip_path(B.mainspring_scene(), "planar", 8)
     p4, u4, e4 = _tip_path(B.mainspring_scene(), "spatial", 8)
     assert (p2.n_dofs, p4.n_dofs) == (p2.n_nodes * 2, p4.n_nodes * 4)
@@ -45,12 +49,13 @@ def test_mainspring_planar_equals_spatial():
 def test_arch_planar_equals_spatial():
     """Arch to v/R = 0.5 (curved patches, strip at the crown): planar and spatial displacements agree to 1e-9;
     the crown reactions to 2e-9 of the load (measured 1.06e-9: the residual's round-off floor with EA = 1e8 is
-    ~1e-7 absolute against a 554 load)."""
+    ~1e-7 absolute against a 554 load).  Both by Newton's iteration (``stable=False``): the spatial arch's
+    planar state loses stability out of its plane on the way (a minimising run leaves the plane)."""
     res = {}
     for eff in ("planar", "spatial"):
         s, crown = B.arch_scene(v_max=0.5, effects=eff)
         pb = Problem(s)
-        out = solve(pb, n_steps=10, options=TIGHT)
+        out = solve(pb, n_steps=10, options=NEWTON)
         res[eff] = (np.array([r.U[:, :3] for r in out]), np.array([pb.reactions(r.f_int, [crown]) for r in out]))
     assert np.abs(res["planar"][0] - res["spatial"][0]).max() <= 1e-9 * np.abs(res["spatial"][0]).max()
     assert np.abs(res["planar"][1] - res["spatial"][1]).max() <= 2e-9 * np.abs(res["spatial"][1]).max()

@@ -10,7 +10,10 @@ import pytest
 
 from isofin_fx import benchmarks as B
 from isofin_fx.problem import Problem
-from isofin_fx.solvers import solve
+from isofin_fx.solvers import NewtonOptions, solve
+
+NEWTON = NewtonOptions(stable=False)  # the same branch for both sets (the spatial mainspring and arch would
+# leave their plane past its out-of-plane instability under the default minimisation: test_effects.py)
 
 # name: (scene builder taking effects, reduced set, load steps)
 CASES = {
@@ -48,7 +51,7 @@ def test_newton_iteration(benchmark, name, effects):
 
 @pytest.mark.parametrize("name,effects", PAIRS)
 def test_solve(benchmark, name, effects):
-    """The whole run to λ = 1 (nonlinear: load-stepped Newton; linearised: one linear solve)."""
+    """The whole run to λ = 1 (nonlinear: load-stepped Newton iterations; linearised: one linear solve)."""
     build, _, n_steps = CASES[name]
 
     def setup():
@@ -57,7 +60,7 @@ def test_solve(benchmark, name, effects):
     holder = {}
 
     def run(pb, n_steps):
-        holder["pb"], holder["res"] = pb, solve(pb, n_steps=n_steps)
+        holder["pb"], holder["res"] = pb, solve(pb, n_steps=n_steps, options=NEWTON)
 
     benchmark.pedantic(run, setup=setup, rounds=5, warmup_rounds=1)
     pb, res = holder["pb"], holder["res"]
