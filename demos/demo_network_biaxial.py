@@ -31,17 +31,15 @@ Boundary conditions (``isofin_fx.boxload``, mode BIAX)
 ------------------------------------------------------
 The control points on x = 0 and y = 0 are fixed (translations and twist); those on x = 1 move by
 (ε, 0, 0) and those on y = 1 by (0, ε, 0) (grips: no transverse motion, no twist); z faces free.  The
-strain ε goes to ``--max-strain`` (0.5) in ``--steps`` (100) load increments with Newton's method and
-halving cut-backs.  ``--criterion``: ``energy`` (default, ``NewtonOptions.for_networks()``): |du·R| ≤ 1e-12 of the
-step's first update, or the residual at its round-off floor (measured each step), or, at
-instabilities ("fallback" steps, counted), the best iterate if its residual ratio is below the
-reference code's 5e-3; where a part of the network snaps through (a step of ⅛ increment or less fails after
-cut-backs), the step "jumps" past the fold from the last converged state, by damped Newton as its last try
-(``NewtonOptions.jump``, ``jump_damped``; marked in ``converged_by``).  The junction arcs are ~1e10 times stiffer than the fibres' bending, so the
-residual cannot fall below ~1e-6 and fixed relative tolerances fail; ``tight``: ``solvers.NewtonOptions``
-with rtol = 1e-6, utol = 1e-9; ``paper``: the reference code's ratio tests.  ``--line-search``: ``retry``
-(default, as ``for_networks``: a failed step is retried with an energy line search), ``always`` or ``off``.  ``--tangent``: ``mip``
-(default: the mixed-integration-point tangent, fewer iterations) or ``exact``.  Parts of the network that
+strain ε goes to ``--max-strain`` (0.5) in ``--steps`` (100) load increments; each step ends at a stable
+equilibrium, the minimum of the total potential energy (``solvers.minimise``: Newton with inertia
+correction from the LDLᵀ factorisation, docs/solver.md), with halving cut-backs if a step fails.
+``--criterion``: ``energy`` (default, ``NewtonOptions.for_networks()``): |du·R| ≤ 1e-14 of the step's first
+update, or the residual at its round-off floor on two iterations (the junction arcs are ~1e10 times stiffer
+than the fibres' bending, so the residual cannot fall below ~1e-6 and fixed relative tolerances fail);
+``tight``: ``solvers.NewtonOptions`` with rtol = 1e-6, utol = 1e-9; ``paper``: the reference code's loose ratio
+tests (for comparison only).  Steps where a part of the network snapped through are marked in the CSV
+(``snap``, ``released_energy``, ``negative_pivots_max``).  Parts of the network that
 the grips do not hold (e.g. a cluster hanging from one face node: a mechanism that carries no load) are
 removed and listed.  Each CSV row also holds ``min_tangent_cos``, the largest turn of a tangent within the
 step (the beam's frames are rebased on the converged state after every step, ``NewtonOptions.rebase``: Bauer's
@@ -95,10 +93,6 @@ parser.add_argument("--absolute", action="store_true", help="absolute (not chord
 parser.add_argument("--seed", type=int, default=1, help="undulation seed")
 parser.add_argument("--criterion", default="energy", choices=["energy", "tight", "paper"],
                     help="Newton convergence test (see the docstring)")
-parser.add_argument("--line-search", default="retry", choices=["retry", "always", "off"],
-                    help="energy backtracking in Newton: in a retry of a failed step (default), always, or off")
-parser.add_argument("--tangent", default="mip", choices=["mip", "exact"],
-                    help="Newton tangent: mixed integration point (default) or the exact Hessian")
 parser.add_argument("--degree", type=int, default=5)
 parser.add_argument("--h", type=float, default=0.025, help="fibre element size")
 parser.add_argument("--xdmf-every", type=int, default=1, help="write every k-th step to XDMF")
@@ -107,11 +101,8 @@ args = parser.parse_args()
 
 out = Path(args.out)
 cases = ["straight", "undulated", "generated"] if args.case == "all" else [args.case]
-line_search = {"retry": "retry", "always": True, "off": False}[args.line_search]
-options = (NewtonOptions.for_networks(line_search=line_search, tangent=args.tangent)
-           if args.criterion == "energy" else
-           NewtonOptions(criterion=args.criterion, rtol=1e-6, utol=1e-9, line_search=line_search,
-                         tangent=args.tangent))
+options = (NewtonOptions.for_networks() if args.criterion == "energy" else
+           NewtonOptions(criterion=args.criterion, rtol=1e-6, utol=1e-9, max_iter=100))
 summaries, curves = {}, {}
 for case in cases:
     path = NETWORKS[case]

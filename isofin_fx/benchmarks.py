@@ -13,7 +13,7 @@ from . import curves, nurbs
 from .model import Material, Model, Section, circular_section, rectangular_section
 from .problem import Problem
 from .scene import Scene
-from .solvers import NewtonOptions, arc_length, solve
+from .solvers import arc_length, solve
 
 
 def straight_patch(L, degree, n_elements, direction=(1.0, 0.0, 0.0)):
@@ -260,7 +260,7 @@ def run_elastica(alpha_deg=60, degree=5, n_elements=16, n_steps=40, radius=1e-3)
     pb = Problem(s)
     U0 = np.zeros((m.n_nodes, 4))
     U0[:, 1] = 0.05 * L * (1 - np.cos(np.pi * m.X[:, 0] / (2 * L)))
-    res = solve(pb, n_steps=n_steps, U0=U0, options=NewtonOptions(line_search=True))
+    res = solve(pb, n_steps=n_steps, U0=U0)
     r = res[-1]
     Pcr = np.pi**2 * mat.E * sec.I3 / (4 * L**2)
     d = (m.X[n[-1]] + r.U[n[-1], :3]) - (m.X[n[-2]] + r.U[n[-2], :3])

@@ -520,7 +520,7 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
     energy densities per reference length by term if ``energy_density``); a progress line per step goes to
     ``stream`` (stdout) when ``progress`` (the failed tries before a step, if any; the face balance
     ``balance_rel`` where it exceeds ``BALANCE_FLAG``, 1e-4 — the stresses of that step are uncertain at that
-    level, as after a fallback or a damped jump that ended by the noise criterion; the steps a restart
+    level, as after a step ended by the loose "paper" criterion; the steps a restart
     replays are marked).  With ``out_dir=None`` nothing is written.
 
     ``restart=True`` continues the run whose checkpoint is in ``out_dir`` (killed, stopped by a failed step, or

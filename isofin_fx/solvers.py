@@ -71,7 +71,6 @@ class NewtonOptions:
     max_cuts: int = 8
     growth: float = 2.0
     predictor: bool = True
-    tangent: str = "exact"
     rebase: float = 1.0
     stable: bool = True
 
@@ -88,8 +87,6 @@ class NewtonOptions:
                 raise ValueError(f"{name} must be an integer >= {0 if name == 'max_cuts' else 1}, got {v!r}")
         if not self.growth >= 1:
             raise ValueError(f"growth must be >= 1, got {self.growth}")
-        if self.tangent not in ("exact", "mip"):
-            raise ValueError(f"unknown tangent {self.tangent!r}; use 'exact' or 'mip'")
         if self.rebase is not None and not (-1 < self.rebase <= 1):
             raise ValueError(f"rebase must be None or a cosine in (-1, 1], got {self.rebase}")
 
@@ -222,7 +219,14 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
     :func:`_noise`).  Where K is positive definite and the full step lowers Π, the iteration is Newton's.
     The criteria of ``opt`` end it only at a state whose K has no negative pivot (a stable equilibrium); at
     a stationary point that is not stable (a saddle) the step goes along a direction of negative curvature
-    (:func:`_negative_curvature`; Moré & Sorensen 1979) as far as Π keeps falling.
+    (:func:`_negative_curvature`; Moré & Sorensen 1979) as far as Π keeps falling.  Where Π does not fall
+    along it beyond the energy's round-off the step fails (a mode of zero curvature to round-off, as the
+    out-of-plane modes of a planar scene in spatial kinematics can be: run such scenes with their inferred
+    planar effect set, or with ``stable=False``).
+    Between line searches, Newton's full steps are taken while K is positive definite, Π checked only
+    against the last reference state (the watchdog technique, Chamberlain et al. 1982): rotations make
+    Newton's steps raise Π on their way to the solution, and an Armijo test at every step would cut them
+    down to crawling.
 
     Returns (U, out, iterations, residual norms, timings) — ``timings["criterion"]`` names the test that
     ended the iterations — or raises FloatingPointError (no convergence in ``opt.max_iter`` iterations, NaN,
@@ -240,13 +244,9 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
     first_e = 1 if jump > 1e-12 * problem.length_scale else 0
     e0, low, memory, du = None, 0, 0.0, None  # du: the last update, if a full Newton step
 
-    mip = [opt.tangent == "mip" and problem.dof_set == "spatial"]  # (switched off to certify a state)
-    if mip[0]:
-        problem.reset_linearisation()
-
     def evaluate(V, order=2):
         t0 = time.perf_counter()
-        o = problem.evaluate(V, lam, order=order, mip=mip[0])
+        o = problem.evaluate(V, lam, order=order)
         t["kernel_assembly"] += time.perf_counter() - t0
         return o
 
@@ -259,7 +259,7 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
     noise, e_noise = _noise(problem, U, lam, out)
     e_tol = 10 * e_noise + 1e2 * np.finfo(float).eps * float(np.abs(out["energy"]).sum() + abs(out["external"]))
     t["noise"] += time.perf_counter() - t0
-    recheck = False  # the same state again (the exact Hessian, or the watchdog's reference)
+    recheck = False  # the same state again (the watchdog's reference)
     # the watchdog (Chamberlain et al. 1982): Newton steps are taken in full while the Hessian is positive
     # definite, Π checked only against the last reference state (U, out, Π, Newton slope gᵀp there, free steps
     # since); after _WATCHDOG steps without sufficient decrease, or where the Hessian is indefinite, the
@@ -297,10 +297,6 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
                 return done(U, out, it, opt.criterion)
             tiny = False
         recheck = False
-        if stationary and mip[0]:  # certify with the exact Hessian (the mixed-point one is not ∇²Π)
-            mip[0], recheck = False, True
-            out = evaluate(U)
-            continue
         if it == opt.max_iter:
             break
         E0 = _total(out)

@@ -1,6 +1,5 @@
 """Hard single-beam cases with default solver settings: large load steps, limit points, very slender beams,
 and exact scale invariance.  Each test checks convergence, finiteness and a physical balance."""
-from dataclasses import replace
 
 import numpy as np
 import pytest

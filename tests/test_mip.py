@@ -4,12 +4,7 @@ tangent tends to the exact one at second order as the iterate approaches the lin
 import numpy as np
 import pytest
 
-from isofin_fx import benchmarks as B
 from isofin_fx.kernels import LIN, point_energy
-from isofin_fx.model import Material, Model, circular_section
-from isofin_fx.problem import Problem
-from isofin_fx.scene import Scene
-from isofin_fx.solvers import NewtonOptions, solve
 
 rng = np.random.default_rng(7)
 P = (1.3, 0.2, -0.1, 0.2 / 1.3, -0.1 / 1.3, 2.0, 1.3, 0.7, 0.9)  # |A1|, A2·A11, A3·A11, T'·A2, T'·A3, EA, EI3, EI2,

@@ -15,8 +15,8 @@ from test_io import read_h5, xdmf_datasets, xdmf_mesh
 
 from isofin_fx import benchmarks as B
 from isofin_fx import curves, io, report
-from isofin_fx.boxload import box_scene, run_box_test
-from isofin_fx.junctions import Undulation, build_model
+from isofin_fx.boxload import run_box_test
+from isofin_fx.junctions import build_model
 from isofin_fx.network import voronoi_network
 from isofin_fx.model import Material, Model, circular_section
 from isofin_fx.problem import Problem
