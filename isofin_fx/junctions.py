@@ -59,7 +59,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import curves
+from . import checks, curves
 from .curves import Curve
 from .model import Material, Model, circular_section
 from .network import FibreNetwork
@@ -244,10 +244,15 @@ def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_fac
     Returns a :class:`NetworkModel`; ``counts`` holds n_fibres, n_junctions, junctions_by_valence
     {valence: count}, arcs, strips, skipped_arcs, straight_arcs (α within 1e-6 of π), dangling_ends,
     shared_face_nodes, excluded_fibres, delta, L_min, n_nodes, n_patches (junction and arc counts are
-    those of the built part).
+    those of the built part), and the figures of the sanity checks (:mod:`isofin_fx.checks`):
+    min_slenderness, max_shear_parameter, h_over_r, max_curvature_r, max_box_excursion, min_fibre_gap,
+    close_fibre_pairs.
 
-    Raises ValueError for bad parameters, a missing radius, or a trim length that does not fit (δ must be
-    below half of every fibre with two trimmed ends and below every fibre with one).
+    Raises ValueError for bad parameters, a missing radius, a trim length that does not fit (δ must be
+    below half of every fibre with two trimmed ends and below every fibre with one), fibres too thick for
+    Euler–Bernoulli beams, and fibres that fold onto themselves or leave the box by more than their radius;
+    warns (:class:`~isofin_fx.checks.ModelWarning`) about doubtful slenderness, element size, box excursion
+    and fibres closer than their diameter (:mod:`isofin_fx.checks`).
     """
     if not isinstance(network, FibreNetwork):
         raise ValueError(f"network must be a FibreNetwork, got {type(network).__name__}")
@@ -281,6 +286,7 @@ def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_fac
     x, fib = network.nodes, network.fibres
     L = network.fibre_lengths
     L_min = float(L.min())
+    figures = checks.check_slenderness(L[~excluded], float(r), float(nu), float(h), np.flatnonzero(~excluded))
     if delta is None:
         if isinstance(trim_factor, bool) or not isinstance(trim_factor, numbers.Real) or \
                 not (0 < trim_factor < 0.5):
@@ -409,6 +415,8 @@ def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_fac
                   dangling_ends=int((~face & (val == 1)).sum()),
                   shared_face_nodes=int((face & (val >= 2)).sum()), excluded_fibres=int(excluded.sum()),
                   delta=delta, L_min=L_min, n_nodes=int(model.n_nodes), n_patches=len(model.patches))
-    return NetworkModel(model, network, float(r), section, material, int(degree), float(h), delta,
-                        float(trim_factor), fibre_patch, fibre_ends, node_map, junctions, arcs, strips,
-                        undulation, waves, frames, counts, params, tuple(np.flatnonzero(excluded).tolist()))
+    nm = NetworkModel(model, network, float(r), section, material, int(degree), float(h), delta,
+                      float(trim_factor), fibre_patch, fibre_ends, node_map, junctions, arcs, strips,
+                      undulation, waves, frames, counts, params, tuple(np.flatnonzero(excluded).tolist()))
+    counts.update(figures, **checks.check_geometry(nm))
+    return nm

@@ -10,7 +10,7 @@ Effect sets (design.md "Effects"):
 =================  ============  ===========================  ==========================================
 name               DOFs / node   energy terms                 exact when
 =================  ============  ===========================  ==========================================
-``planar``         2 (u_x, u_y)  membrane + bending           geometry, loads and supports in z = 0
+``planar``         2 (u_x, u_y)  membrane + bending           geometry, loads and supports in z = c
 ``torsion-free``   3             membrane + bending           straight patches, isotropic sections, no
                                                               applied twist (else only when asked for)
 ``spatial``        4             membrane + bending + torsion always
@@ -170,12 +170,13 @@ def infer_effects(scene):
         split_effects(scene.effects)
         return scene.effects, "requested"
     scale = max(1.0, np.abs(m.X).max())
-    flat = np.abs(m.X[:, 2]).max() <= 1e-12 * scale
+    z = m.X[:, 2]
+    flat = np.ptp(z) <= 1e-12 * scale
     z_loads = any(c in (2, 3) and v != 0 for (_, c), v in scene.forces.items())
     z_disp = any(c == 2 and v != 0 for (_, c), v in scene.prescribed.items())
     moments_z = all(abs(abs(mo.axis[2]) - 1) < 1e-14 for mo in scene.moments)
     if flat and not z_loads and not z_disp and moments_z:
-        return "planar", "geometry, loads and supports lie in the plane z = 0"
+        return "planar", f"geometry, loads and supports lie in the plane z = {z.mean():.6g}"
     straight = all(_is_straight(p.curve) for p in m.patches if p.role != "strip")
     iso = all(p.section.I2 == p.section.I3 for p in m.patches)
     torques = any(c == 3 and v != 0 for (_, c), v in scene.forces.items()) or \
@@ -185,7 +186,23 @@ def infer_effects(scene):
         return "torsion-free", "straight patches with isotropic sections and no applied twist"
     why = [w for w, c in (("curved patches", not straight), ("anisotropic sections", not iso),
                           ("applied twist or torque", torques)) if c]
-    return "spatial", "spatial kinematics needed: " + ", ".join(why or ["out-of-plane scene"])
+    plane = _plane_normal(m.X, scale)
+    if not flat and plane is not None:
+        why.append(f"the geometry is planar with normal {np.round(plane, 6).tolist()}, not along z (the planar "
+                   "DOFs are u_x, u_y: rotate the model into a plane z = c to use them)")
+    elif flat:
+        why.append("out-of-plane loads, supports or moments")
+    return "spatial", "spatial kinematics needed: " + ", ".join(why or ["out-of-plane geometry"])
+
+
+def _plane_normal(X, scale):
+    """Unit normal (3,) of the plane that holds every point of X (n, 3) to 1e-12 · scale, or None."""
+    d = X - X.mean(axis=0)
+    _, s, vt = np.linalg.svd(d, full_matrices=False)
+    if len(s) < 3 or s[-1] > 1e-12 * scale * np.sqrt(len(X)):
+        return None
+    n = vt[-1]
+    return n * np.sign(n[np.argmax(np.abs(n))])
 
 
 def _is_straight(curve, tol=1e-10):
