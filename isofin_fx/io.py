@@ -1,14 +1,15 @@
 """Output: sampling of patches (:class:`Sampler`), XDMF time series of sampled curves (dolfinx), CSV step
 tables, JSON summaries, checkpoints.
 
-XDMF layout: one linear interval mesh in 3D (the sampled polyline), then per ``write`` call one time step of
-every field: point fields as P1 functions (scalars, or 3-component vectors), cell fields as DG0 functions.
-dolfinx reorders points and cells; the fields are mapped through the mesh's input indices, so the values
-land on the points/segments the caller gave.  The mesh goes to ``<name>.h5`` once; every step to a file of
-its own in ``<name>_steps/``, complete before it is renamed there and never modified after; the
-``<name>.xdmf`` file is then replaced (atomically, by a staged copy) by one that lists that step too.  So a
-run killed at any moment keeps a valid XDMF file listing every finished step, and every listed step is
-readable (:class:`XDMFSeries`).
+XDMF layout: one linear interval mesh in 3D (the sampled polyline) and one temporal collection whose Grid per
+``write`` call holds every field of that step on that mesh: point fields as P1 functions (scalars, or
+3-component vectors), cell fields as DG0 functions, all as Attributes of the one Grid (so a viewer shows one
+dataset with every array, not a block per field; docs/paraview.md).  dolfinx reorders points and cells; the
+fields are mapped through the mesh's input indices, so the values land on the points/segments the caller
+gave.  The mesh goes to ``<name>.h5`` once; every step to a file of its own in ``<name>_steps/``, complete
+before it is renamed there and never modified after; the ``<name>.xdmf`` file is then replaced (atomically,
+by a staged copy) by one that lists that step too.  So a run killed at any moment keeps a valid XDMF file
+listing every finished step, and every listed step is readable (:class:`XDMFSeries`).
 """
 from __future__ import annotations
 
@@ -28,8 +29,6 @@ from mpi4py import MPI
 from . import _dolfinx, nurbs
 from .model import ROLES
 
-_XI = "http://www.w3.org/2001/XInclude"
-ET.register_namespace("xi", _XI)  # dolfinx's prefix of the mesh includes
 _XDMF_HEADER = '<?xml version="1.0"?>\n<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>\n'  # as dolfinx writes it
 
 
@@ -92,10 +91,16 @@ def _fsync(path) -> None:
 
 def _xml_text(elem, level):
     """elem as XML text at nesting depth ``level`` (two spaces a level, as dolfinx writes it), ending in a
-    newline; the ``xi`` prefix is left to the declaration on the file's root element."""
+    newline."""
     ET.indent(elem, space="  ", level=level)
     elem.tail = "\n"
-    return "  " * level + ET.tostring(elem, encoding="unicode").replace(f' xmlns:xi="{_XI}"', "", 1)
+    return "  " * level + ET.tostring(elem, encoding="unicode")
+
+
+def _double(elem):
+    """Mark the DataItem of a Geometry or Attribute element as 8-byte floats (dolfinx writes doubles but leaves
+    the precision out, which XDMF readers take as 4 bytes)."""
+    elem.find("DataItem").attrib.update(NumberType="Float", Precision="8")
 
 
 class XDMFSeries:
@@ -105,9 +110,11 @@ class XDMFSeries:
     ranks may pass empty arrays).  Points that no segment uses are not in the mesh.  With ``<name>`` the path
     without its ``.xdmf`` suffix, the series is
 
-    * ``<name>.xdmf``, the file to open (ParaView): the mesh Grid, then per field a temporal collection with
-      one Grid per step (its Time, the mesh's Topology and Geometry by ``xi:include``, and an Attribute whose
-      HDF DataItem names its step's file by a path relative to the ``.xdmf``);
+    * ``<name>.xdmf``, the file to open (ParaView): one temporal collection ``<name>`` with one Grid per step
+      (``<name>_KKKKKK``: its Time, the mesh's Topology and Geometry from ``<name>.h5``, and one Attribute per
+      field, Center "Node" or "Cell", whose HDF DataItem names its step's file by a path relative to the
+      ``.xdmf``; float data are marked 8-byte, so readers get the doubles written).  Before the first write
+      it holds the mesh Grid alone;
     * ``<name>.h5``: the mesh (points, segments), written once, at construction;
     * ``<name>_steps/<name>_KKKKKK.h5``: the fields of the k-th write (k = 0, 1, …), one file per step, not
       modified once renamed there.
@@ -145,11 +152,15 @@ class XDMFSeries:
             for old in self._steps.glob(f"{self.path.stem}_*.h5"):
                 old.unlink()
             root = ET.parse(self.path).getroot()
-            # the .xdmf text up to the end of the mesh Grid, and per field the text of its step Grids
-            # (kept as text: serializing only the new Grids keeps a write's cost independent of the step count)
-            self._xml_head = (f'{_XDMF_HEADER}<Xdmf Version="{root.get("Version")}" xmlns:xi="{_XI}">\n'
-                              f'  <Domain>\n' + "".join(_xml_text(g, 2) for g in root.find("Domain")))
-            self._xml_steps = {}
+            mesh = root.find("Domain/Grid")
+            self._mesh_xml = [mesh.find("Topology"), mesh.find("Geometry")]   # copied into every step Grid
+            _double(self._mesh_xml[1])
+            # the text of the step Grids (kept as text: serializing only the new Grid keeps a write's cost
+            # independent of the step count)
+            self._xml_head = (f'{_XDMF_HEADER}<Xdmf Version="{root.get("Version")}">\n  <Domain>\n'
+                              f'    <Grid Name={quoteattr(self.path.stem)} GridType="Collection" '
+                              'CollectionType="Temporal">\n')
+            self._xml_steps = []
         comm.barrier()
 
     def _space(self, kind):
@@ -219,16 +230,19 @@ class XDMFSeries:
         _fsync(h5)
         os.replace(h5, final)
         ref = final.relative_to(self.path.parent).as_posix()
-        for collection in ET.parse(staged).getroot().find("Domain").findall("Grid"):
-            grids = self._xml_steps.setdefault(collection.get("Name"), [])
-            for grid in collection.findall("Grid"):
-                for item in grid.iter("DataItem"):   # "<step>.h5:/Function/<name>/<t>"
-                    item.text = ref + item.text.strip()[len(h5.name):]
-                grids.append(_xml_text(grid, 3))
+        step = ET.Element("Grid", Name=final.stem, GridType="Uniform")
+        for k, field_grid in enumerate(ET.parse(staged).getroot().iterfind("Domain/Grid/Grid")):  # one a field
+            if k == 0:
+                step.append(field_grid.find("Time"))
+                step.extend(self._mesh_xml)
+            attribute = field_grid.find("Attribute")
+            item = attribute.find("DataItem")   # "<step>.h5:/Function/<name>/<t>"
+            item.text = ref + item.text.strip()[len(h5.name):]
+            _double(attribute)
+            step.append(attribute)
+        self._xml_steps.append(_xml_text(step, 3))
         copy = self._stage / self.path.name
-        copy.write_text(self._xml_head + "".join(
-            f'    <Grid Name={quoteattr(name)} GridType="Collection" CollectionType="Temporal">\n'
-            f'{"".join(grids)}    </Grid>\n' for name, grids in self._xml_steps.items()) + "  </Domain>\n</Xdmf>\n")
+        copy.write_text(self._xml_head + "".join(self._xml_steps) + "    </Grid>\n  </Domain>\n</Xdmf>\n")
         _fsync(copy)
         os.replace(copy, self.path)
         staged.unlink()

@@ -51,8 +51,8 @@ def xdmf_datasets(path):
     """{field name: [(time, hdf5 file, dataset path), ...]} from the XDMF file."""
     out = {}
     for grid in ET.parse(path).getroot().iter("Grid"):
-        time, attr = grid.find("Time"), grid.find("Attribute")
-        if time is not None and attr is not None:
+        time = grid.find("Time")
+        for attr in grid.findall("Attribute") if time is not None else []:
             out.setdefault(attr.get("Name"), []).append((float(time.get("Value")),
                                                          *_data_item(path, attr.find("DataItem"))))
     return out
@@ -170,7 +170,7 @@ def test_new_series_drops_the_steps_of_an_earlier_one(tmp_path, polylines):
 
 
 # VTK's XDMF reader (ParaView's "XDMF Reader"), in a fresh interpreter (VTK next to dolfinx aborts): per time
-# step the arrays of every block, with the points of the block of each point array
+# step the class of the reader's output, its arrays and its points
 VTK_READER = """
 import sys, numpy as np
 try:
@@ -186,21 +186,20 @@ times = reader.GetOutputInformation(0).Get(vtkStreamingDemandDrivenPipeline.TIME
 data = {"times": np.array(times)}
 for k, t in enumerate(times):
     reader.UpdateTimeStep(t)
-    blocks = reader.GetOutputDataObject(0)
-    for b in range(blocks.GetNumberOfBlocks()):
-        grid = blocks.GetBlock(b)
-        for arrays in (grid.GetPointData(), grid.GetCellData()):
-            for i in range(arrays.GetNumberOfArrays()):
-                data[f"{k}/{arrays.GetArrayName(i)}"] = vtk_to_numpy(arrays.GetArray(i))
-        data[f"{k}/points/{b}"] = vtk_to_numpy(grid.GetPoints().GetData())
+    grid = reader.GetOutputDataObject(0)
+    data[f"{k}/class"] = grid.GetClassName()
+    for arrays in (grid.GetPointData(), grid.GetCellData()):
+        for i in range(arrays.GetNumberOfArrays()):
+            data[f"{k}/{arrays.GetArrayName(i)}"] = vtk_to_numpy(arrays.GetArray(i))
+    data[f"{k}/points"] = vtk_to_numpy(grid.GetPoints().GetData())
 np.savez(sys.argv[2], **data)
 """
 
 
 def test_xdmf_series_in_vtk_reader(tmp_path, polylines):
-    """VTK's XDMF reader (what ParaView uses) follows the step files' relative paths and the mesh includes:
-    the three times, and per time the point field u = x + k and the cell field e = segment + k, to float32
-    round-off (1e-6: DataItems without Precision are read as 4-byte floats; the values are ≤ 13)."""
+    """VTK's XDMF reader (what ParaView uses) follows the step files' relative paths: the three times, and per
+    time one unstructured grid (not a block per field) holding the point field u = x + k and the cell field
+    e = segment + k, as the doubles written (1e-14: the DataItems are marked 8-byte)."""
     points, segments = polylines
     path = tmp_path / "v.xdmf"
     with io.XDMFSeries(path, points, segments, comm=MPI.COMM_SELF) as series:
@@ -215,10 +214,12 @@ def test_xdmf_series_in_vtk_reader(tmp_path, polylines):
     data = np.load(dst)
     assert data["times"].tolist() == [0.0, 0.5, 1.0]
     for k in range(3):
-        xyz = next(data[key] for key in data.files if key.startswith(f"{k}/points/"))
-        assert np.abs(data[f"{k}/u"] - (xyz + k)).max() <= 1e-6
-        assert np.abs(np.sort(data[f"{k}/e"].ravel()) - (np.arange(len(segments)) + k)).max() <= 1e-6
-        assert np.abs(np.sort(xyz, axis=0) - np.sort(points, axis=0)).max() <= 1e-6
+        xyz = data[f"{k}/points"]
+        assert str(data[f"{k}/class"]) == "vtkUnstructuredGrid"
+        assert data[f"{k}/u"].dtype == data[f"{k}/e"].dtype == xyz.dtype == np.float64
+        assert np.abs(data[f"{k}/u"] - (xyz + k)).max() <= 1e-14
+        assert np.abs(np.sort(data[f"{k}/e"].ravel()) - (np.arange(len(segments)) + k)).max() <= 1e-14
+        assert np.abs(np.sort(xyz, axis=0) - np.sort(points, axis=0)).max() == 0.0
 
 
 def test_xdmf_bad_input(tmp_path, polylines):
