@@ -24,8 +24,9 @@ other modes (a cantilever's is Φ/4).  ν = 0.2: Φ = 8.2 (r/L)².
   plane (Saint-Venant: end disturbances decay over about one diameter), so refining further converges to the
   EB answer, not to the rod's: warning.
 
-**Geometry** (:func:`check_geometry`).  The fibre centre lines are sampled at spacing ≤ r/2 (at most 1000
-samples a fibre, and at least 8 a knot span), so the distances below are exact to the spacing.
+**Geometry** (:func:`check_geometry`).  The fibre centre lines are sampled at about r/2 (uniform in the
+parameter, bounded by the control polygon's length; at most 1000 samples a fibre, at least 8 a knot span),
+so the distances below are exact to about the spacing.
 
 * Folding: the tube of radius r around a centre line overlaps itself where the curvature κ reaches 1/r (the
   inner side's strain would be −100 %), or where two points of the same fibre more than π r apart along it
@@ -194,7 +195,7 @@ def check_geometry(nm):
                     & (np.linalg.norm(pts[b[shared]] - J, axis=1) < near))
             keep[np.flatnonzero(shared)[both]] = False
     a, b, gap = a[keep], b[keep], gap[keep]
-    n_close = len({(min(i, j), max(i, j)) for i, j in zip(owner[a].tolist(), owner[b].tolist())})
+    n_close = len(np.unique(np.sort(np.c_[owner[a], owner[b]], axis=1), axis=0))
     min_gap = math.inf
     if n_close:
         q = int(np.argmin(gap))
