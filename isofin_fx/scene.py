@@ -176,7 +176,7 @@ def infer_effects(scene):
     z_disp = any(c == 2 and v != 0 for (_, c), v in scene.prescribed.items())
     moments_z = all(abs(abs(mo.axis[2]) - 1) < 1e-14 for mo in scene.moments)
     if flat and not z_loads and not z_disp and moments_z:
-        return "planar", f"geometry, loads and supports lie in the plane z = {z.mean():.6g}"
+        return "planar", f"geometry, loads and supports lie in the plane z = {np.median(z) + 0.0:.6g}"
     straight = all(_is_straight(p.curve) for p in m.patches if p.role != "strip")
     iso = all(p.section.I2 == p.section.I3 for p in m.patches)
     torques = any(c == 3 and v != 0 for (_, c), v in scene.forces.items()) or \

@@ -88,3 +88,13 @@ def test_tilted_plane_is_spatial_and_names_its_normal():
     normal = np.array([0.0, -np.sin(np.pi / 6), np.cos(np.pi / 6)])
     assert name == "spatial" and "curved patches" in why
     assert f"planar with normal {np.round(normal, 6).tolist()}" in why
+
+
+def test_out_of_plane_load_on_a_planar_network_is_named():
+    """The lattice in z = 0.5 with a load along z on one junction: spatial, and the reason says why (the arcs
+    are curved, the load is out of plane)."""
+    s = box_scene(build_model(planar_lattice(0.5), h=0.05), "BIAX", 0.03).scene
+    s.load(0, (2,), 1e-3)
+    name, why = infer_effects(s)
+    assert name == "spatial"
+    assert why == "spatial kinematics needed: curved patches, out-of-plane loads, supports or moments"
