@@ -4,12 +4,13 @@
             [--time T] [--scale 1] [--linear] [--decades 6] [--size 1200 900] [--out picture.png]
 
 One pipeline: XDMF Reader (the series' one dataset, every field on it) → Warp By Vector (``displacement``,
-times ``--scale``) → coloured by the cell field ``--field`` (default ``energy_bending``, energy per reference
+times ``--scale``) → coloured by the field ``--field`` (cell or point; default ``energy_bending``, energy per reference
 length), at the time ``--time`` (the XDMF time: the imposed strain of a box run; default the last step).
 The colour scale is logarithmic over the top ``--decades`` (6) decades of the field's range (energy
 densities span many decades, and a linear scale shows the one hottest fibre only; lower values take the
-lowest colour), or linear over the whole range with ``--linear``.  Writes the PNG (default ``<series>_<field>.png`` beside the series) and prints one JSON line
-with what it drew: time, field, its range over the cells, the warped bounds, point and cell counts.
+lowest colour), or linear over the whole range with ``--linear``.  Writes the PNG (default
+``<series>_<field>.png`` beside the series) and prints one JSON line with what it drew: time, field, its range
+over the cells, the colour range, the warped bounds, point and cell counts.
 docs/paraview.md explains the files and the fields.  Needs ParaView's pvbatch (Debian: ``apt-get install
 paraview python3-paraview``); without a display run it under ``xvfb-run``.
 """
@@ -87,5 +88,6 @@ out = Path(args.out) if args.out else series.with_name(f"{series.stem}_{args.fie
 pv.SaveScreenshot(str(out), view, ImageResolution=list(args.size))
 info = warp.GetDataInformation()
 print(json.dumps({"series": str(series), "time": t, "times": len(times), "field": args.field,
-                  "association": association, "range": [lo, hi], "colour_range": scale_range, "bounds": list(info.GetBounds()),
+                  "association": association, "range": [lo, hi], "colour_range": scale_range,
+                  "bounds": list(info.GetBounds()),
                   "points": info.GetNumberOfPoints(), "cells": info.GetNumberOfCells(), "png": str(out)}))

@@ -55,8 +55,8 @@ from scipy.spatial import cKDTree
 from .curves import evaluate
 from .nurbs import elements
 
-__all__ = ["ModelWarning", "SHEAR_LIMIT", "SHEAR_WARN", "ELEMENT_LIMIT", "BOX_LIMIT", "shear_parameter", "check_slenderness",
-           "check_geometry"]
+__all__ = ["ModelWarning", "SHEAR_LIMIT", "SHEAR_WARN", "ELEMENT_LIMIT", "BOX_LIMIT", "shear_parameter",
+           "check_slenderness", "check_geometry"]
 
 SHEAR_LIMIT = 1.0
 """Φ at and above which a fibre is refused (shear deflection ≥ bending deflection)."""

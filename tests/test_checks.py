@@ -137,7 +137,8 @@ def _dense_curvature(nm):
 def test_folding_undulated_fibre():
     """y = a sin(4π s) on a chord of 1: the end tangents along the chord make the largest curvature the ends'
     turn onto the wave (30 at a = 0.01, against a (4π)² = 1.6 at the crests).  a = 0.01, r = 1e-3: κ r as
-    from 20001 points (1e-6); r = 0.01, a = 0.05: κ r = 1.25 ≥ 1, refused with that figure (to its 3 printed digits)."""
+    from 20001 points (1e-6); r = 0.01, a = 0.05: κ r = 1.25 ≥ 1, refused with that figure (to its 3 printed
+    digits)."""
     nm = _wave(0.01, (2.0, 0.0))
     kappa = _dense_curvature(nm)
     assert kappa > 10 * 0.01 * (4 * np.pi) ** 2
