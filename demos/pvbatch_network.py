@@ -4,8 +4,9 @@
             [--time T] [--scale 1] [--linear] [--decades 6] [--size 1200 900] [--out picture.png]
 
 One pipeline: XDMF Reader (the series' one dataset, every field on it) → Warp By Vector (``displacement``,
-times ``--scale``) → coloured by the field ``--field`` (cell or point; default ``energy_bending``, energy per reference
-length), at the time ``--time`` (the XDMF time: the imposed strain of a box run; default the last step).
+times ``--scale``) → coloured by the field ``--field`` (cell or point; default ``energy_bending``, energy per
+reference length), at the time ``--time`` (the XDMF time: the imposed strain of a box run; default the last
+step).
 The colour scale is logarithmic over the top ``--decades`` (6) decades of the field's range (energy
 densities span many decades, and a linear scale shows the one hottest fibre only; lower values take the
 lowest colour), or linear over the whole range with ``--linear``.  Writes the PNG (default
