@@ -11,7 +11,7 @@ from isofin_fx.problem import Problem
 from isofin_fx.scene import Scene, infer_effects
 from isofin_fx.solvers import NewtonOptions, solve
 
-TIGHT = NewtonOptions.for_networks(etol=1e-14, noise_hits=2, fallback=None)  # verification settings
+TIGHT = NewtonOptions(criterion="energy", etol=1e-14, noise_hits=2)  # verification settings
 
 
 def planar_lattice(c, seed=4):
