@@ -95,6 +95,7 @@ class Model:
     X: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     directions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     patches: list = field(default_factory=list)
+    joints: list = field(default_factory=list)  # rigid joints (couples.RigidJoint), not patches
 
     @property
     def n_nodes(self):
@@ -164,6 +165,33 @@ class Model:
         if a.nodes[-1] != b.nodes[0]:
             raise ValueError(f"patches {first} and {second} do not share a joint node")
         return self.add_strip([a.nodes[-2], a.nodes[-1], b.nodes[1]], a.section, a.material, factor)
+
+
+    def rigid_joint(self, first, second, first_end="end", second_end="start", factor=1e4):
+        """Rigid joint of the ``first_end`` of patch ``first`` and the ``second_end`` of patch ``second`` at
+        any angle in 3-D; returns its index in ``joints``.
+
+        The two ends must have their own nodes at the same point (add the second patch without sharing the
+        joint node): a shared node has one twist θ, a rotation about one member's axis only, so at a kink it
+        couples the twist of one member to the twist of the other instead of to its bending.  The joint is a
+        penalty on the relative rotation of the two end sections and on the gap between the end nodes
+        (:class:`~isofin_fx.couples.RigidJoint`): stiffnesses ``factor`` × the stiffer end leg's
+        max(EI, GJ)/ℓ and EA/ℓ.  It adds no patch (patch numbers stay those of the members) and stores no
+        energy in any rigid motion; the relative rotation it lets through is M/(2 k_rot), a fraction
+        ~ ℓ/(2 factor L) of a member's end rotation (docs/beams.md: measured).
+        """
+        from .couples import rigid_joint
+
+        n = len(self.patches)
+        for p, e in ((first, first_end), (second, second_end)):
+            if not (isinstance(p, (int, np.integer)) and 0 <= p < n):
+                raise ValueError(f"patch {p!r} does not exist (model has {n} patches)")
+            if e not in ("start", "end"):
+                raise ValueError(f"patch end must be 'start' or 'end', got {e!r}")
+        if not (np.isfinite(factor) and factor > 0):
+            raise ValueError(f"rigid joint factor must be finite and > 0, got {factor}")
+        self.joints.append(rigid_joint(self, (int(first), first_end), (int(second), second_end), float(factor)))
+        return len(self.joints) - 1
 
 
 def _control_point_tangents(curve):

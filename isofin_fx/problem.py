@@ -13,6 +13,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from . import assembly
+from .couples import complex_jacobian
 from .kernels import LIN, NO_LIN, element_kernel, rebase_frames
 from .model import ROLES, element_groups
 from .scene import EFFECTS, infer_effects, split_effects
@@ -56,13 +57,17 @@ class Problem:
         model = scene.model
         self.n_nodes = model.n_nodes
         self.length_scale = float(max(np.ptp(model.X, axis=0).max(), np.finfo(float).tiny))
+        self._check_rotation_terms()
+        # working copies: their frames are rebased with the kernel's (update_frames), the scene's stay
+        self.couples = [c.copy() for c in scene.couples]
+        self.joints = [j.copy() for j in model.joints]
         self.groups = element_groups(model, n_gauss)
         for g in self.groups:
             if self.dof_set in ("planar", "torsion-free"):
                 g.coef[:, 3] = 0.0
             if self.dof_set == "cable":
                 g.coef[:, 1:] = 0.0
-        self.layout = assembly.create_layout(comm, self.n_nodes, self.bs, [g.cells for g in self.groups])
+        self.layout = assembly.create_layout(comm, self.n_nodes, self.bs, self._cell_groups())
         self.A = assembly.create_matrix(self.layout)
         self.b = assembly.create_vector(self.layout)
         self.x = self.b.duplicate()
@@ -74,7 +79,8 @@ class Problem:
             self._finalizer.atexit = False
         self.closed = False
         self._setup_constraints()
-        self._moment_rank = self._moment_ranks()
+        self._moment_rank = self._block_ranks([(mo.prev, mo.end) for mo in scene.moments])
+        self._couple_rank = self._block_ranks([c.nodes for c in self.couples])
         self._buffers = [dict(Ke=np.zeros((g.cells.shape[0],) + (self.bs * g.cells.shape[1],) * 2),
                               Fe=np.zeros((g.cells.shape[0], self.bs * g.cells.shape[1])),
                               En=np.zeros((g.cells.shape[0], 3)),
@@ -87,6 +93,65 @@ class Problem:
     @property
     def n_dofs(self):
         return self.n_nodes * self.bs
+
+    def _cell_groups(self):
+        """Global node arrays of the element groups, then (if any) of the rigid joints (4 nodes each)."""
+        joints = [np.array([j.nodes for j in self.joints], dtype=np.int64)] if self.joints else []
+        return [g.cells for g in self.groups] + joints
+
+    def _check_rotation_terms(self):
+        """3-D end moments and rigid joints need the twist DOF, except in a planar scene about z."""
+        if not (self.scene.couples or self.scene.model.joints) or self.dof_set == "spatial":
+            return
+        if self.dof_set != "planar":
+            raise ValueError(f"3-D end moments and rigid joints act on the rotation of a cross-section, which the "
+                             f"effect set {self.effects!r} does not have (no twist DOF); use 'spatial'")
+        for c in self.scene.couples:
+            v = c.reference_moment()
+            if np.linalg.norm(v[:2]) > 1e-14 * np.linalg.norm(v):
+                raise ValueError(f"an end moment {v.tolist()} not about z in the planar effect set; use 'spatial'")
+
+    def _local_dofs(self, nodes):
+        """(rows of a node-major (len(nodes)·4) local array that are DOFs of the effect set, their DOF numbers)."""
+        nodes = np.asarray(nodes, dtype=np.int64)
+        rows = (np.arange(len(nodes))[:, None] * 4 + self.comps).ravel()
+        return rows, (nodes[:, None] * self.bs + np.arange(self.bs)).ravel()
+
+    def _add_block(self, nodes, K, local_cells=None):
+        """Add the (4n, 4n) node-major block K of ``nodes`` (its effect-set rows and columns) to the tangent."""
+        rows, _ = self._local_dofs(nodes)
+        cells = (self.layout.global_to_local[np.asarray(nodes)] if local_cells is None else local_cells)
+        assembly.add_element_matrices(self.A, np.asarray(cells, dtype=np.int32)[None],
+                                      np.ascontiguousarray(K[np.ix_(rows, rows)])[None])
+
+    def _rotation_terms(self, U, lam, order, f_int, f_abs, energy):
+        """Rigid joints (internal: energy into role "strip", bending column; forces into f_int, f_abs; this
+        rank's chunk) and 3-D end moments (returned: their nodal forces (n_dofs,) at λ = 1, all ranks; their
+        tangent −λ ∂f/∂u on one rank) at state U."""
+        X = self.scene.model.X
+        if self.joints:
+            k = len(self.groups)
+            lo, hi = self.layout.element_ranges[k]
+            for i in range(lo, hi):
+                j = self.joints[i]
+                x, th = X[j.nodes] + U[j.nodes, :3], U[j.nodes, 3]
+                energy[ROLES.index("strip"), 1] += j.energy(x, th)
+                if order >= 1:
+                    rows, dofs = self._local_dofs(j.nodes)
+                    fj = j.forces(x, th).ravel()[rows]
+                    np.add.at(f_int, dofs, fj)
+                    np.add.at(f_abs, dofs, np.abs(fj))
+                if order >= 2:
+                    self._add_block(j.nodes, complex_jacobian(j.forces, x, th), self.layout.cells[k][i - lo])
+        f_c = np.zeros(self.n_dofs)
+        for i, c in enumerate(self.couples):
+            x, th = X[c.nodes] + U[c.nodes, :3], U[c.nodes, 3]
+            if order >= 1:
+                rows, dofs = self._local_dofs(c.nodes)
+                np.add.at(f_c, dofs, c.forces(x, th).ravel()[rows])
+            if order >= 2 and self.comm.rank == self._couple_rank[i]:
+                self._add_block(c.nodes, -lam * complex_jacobian(c.forces, x, th))
+        return f_c
 
     def _setup_constraints(self):
         sc, pos = self.scene, {c: i for i, c in enumerate(self.comps)}
@@ -176,6 +241,9 @@ class Problem:
                                    np.einsum("egj,ejk->egk", g.R[:, :, 2], xe).reshape(n, 3),
                                    np.einsum("egj,ej->eg", g.R[:, :, 0], th).ravel(),
                                    np.einsum("egj,ej->eg", g.R[:, :, 1], th).ravel(), np.inf)
+        for term in self.couples + self.joints:  # the end frames of rotation terms move with the kernel's
+            for fr in term.frames():
+                fr.rebase(x[fr.nodes], U[fr.nodes, 3])
         self.reset_linearisation()
         self.timings["rebased"] += count
         return count
@@ -218,6 +286,7 @@ class Problem:
                 f_abs += np.bincount(idx, np.abs(Fe).ravel(), self.n_dofs)
             if order >= 2:
                 assembly.add_element_matrices(self.A, self.layout.cells[k], Ke)
+        f_couples = self._rotation_terms(U, lam, order, f_int, f_abs, energy)
         if self.comm.size > 1:
             energy = self.comm.allreduce(energy)
             if order >= 1:
@@ -226,8 +295,9 @@ class Problem:
         out = dict(energy=energy)
         ext = -lam * (self.f_ext @ self.dofs(U))
         if order >= 1:
-            out.update(f_int=f_int, f_abs=f_abs, residual=f_int - lam * self.f_ext)
-            f_load = -lam * self.f_ext
+            loads = self.f_ext + f_couples  # per unit λ, at U
+            out.update(f_int=f_int, f_abs=f_abs, residual=f_int - lam * loads)
+            f_load = -lam * loads
         moment_blocks = []
         for mo in self.scene.moments:
             th, g_, H_ = _chord_angle(X, U, mo)
@@ -239,11 +309,13 @@ class Problem:
                             k = node * self.bs + list(self.comps).index(c)
                             out["residual"][k] -= lam * mo.M * sgn * g_[c]
                             f_load[k] -= lam * mo.M * sgn * g_[c]
+                            loads[k] += mo.M * sgn * g_[c]
             if order >= 2:
                 moment_blocks.append(-lam * mo.M * H_)
         out["external"] = ext
         if order >= 1:
             out["load_norm"] = np.linalg.norm(f_load)
+            out["loads"] = loads
         if order >= 2:
             for i, H_ in enumerate(moment_blocks):
                 self._add_moment_tangent(i, H_)
@@ -291,12 +363,12 @@ class Problem:
             energy = self.comm.allreduce(energy)
         return f_int, energy
 
-    def _moment_ranks(self):
-        """(n_moments,) rank that adds each end moment's tangent block: the lowest rank holding both of its
-        nodes (the rank of the patch's last element always does)."""
+    def _block_ranks(self, node_sets):
+        """(len(node_sets),) rank that adds each end moment's tangent block: the lowest rank holding all of its
+        nodes (the rank of the patch's end element always does)."""
         g2l = self.layout.global_to_local
-        mine = np.array([self.comm.rank if g2l[mo.prev] >= 0 and g2l[mo.end] >= 0 else self.comm.size
-                         for mo in self.scene.moments], dtype=np.int64)
+        mine = np.array([self.comm.rank if np.all(g2l[np.asarray(ns)] >= 0) else self.comm.size
+                         for ns in node_sets], dtype=np.int64)
         out = np.empty_like(mine)
         self.comm.Allreduce(mine, out, op=MPI.MIN)
         return out
@@ -422,7 +494,7 @@ class Problem:
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import connected_components
 
-        cells = [g.cells for g in self.groups]
+        cells = self._cell_groups()
         r = np.concatenate([np.repeat(c[:, :1], c.shape[1], axis=1).ravel() for c in cells])
         c_ = np.concatenate([c.ravel() for c in cells])
         n_pieces, label = connected_components(coo_matrix((np.ones(len(r)), (r, c_)),

@@ -74,6 +74,7 @@ class Scene:
     prescribed: dict = field(default_factory=dict)  # (node, comp) -> value at λ = 1
     forces: dict = field(default_factory=dict)  # (node, comp) -> dead load at λ = 1
     moments: list = field(default_factory=list)
+    couples: list = field(default_factory=list)  # 3-D dead and follower end moments (couples.EndCouple)
     effects: str = None  # None: inferred by :func:`infer_effects`
 
     def _check_node(self, node):
@@ -138,15 +139,50 @@ class Scene:
         self.fix(node, (0, 1, 2, 3) if twist else (0, 1, 2))
 
     def end_moment(self, patch, M, axis=(0, 0, 1), end="end"):
-        """Moment M about ``axis`` at a patch end (see :class:`EndMoment`)."""
+        """Moment M about ``axis`` at a patch end (see :class:`EndMoment`): a planar couple acting on the end
+        chord's angle about the axis.  The axis must not be (nearly) along the end tangent — there the chord's
+        projection has no angle; a moment with a component about the beam's own axis is a 3-D couple:
+        :meth:`dead_moment` or :meth:`follower_moment`."""
         nodes = self._patch_nodes(patch, end)
         axis = np.asarray(axis, float)
         if axis.shape != (3,) or not np.isfinite(M) or np.linalg.norm(axis) == 0:
             raise ValueError("end moment needs a finite M and a non-zero 3-vector axis")
+        axis = axis / np.linalg.norm(axis)
         e, prev = (nodes[-1], nodes[-2]) if end == "end" else (nodes[0], nodes[1])
+        chord = self.model.X[e] - self.model.X[prev]
+        sin = np.linalg.norm(np.cross(axis, chord)) / np.linalg.norm(chord)
+        if sin < 1e-6:
+            raise ValueError(f"end moment of patch {patch}: its axis {axis.tolist()} is along the end tangent "
+                             f"(sin of the angle between them {sin:.1e}), where the chord angle about the axis is "
+                             "undefined; a torque about the beam's axis needs a 3-D couple: "
+                             "Scene.dead_moment or Scene.follower_moment")
         if end == "start":
             M = -M  # the chord start→next points into the patch: a positive moment turns it the other way
-        self.moments.append(EndMoment(int(e), int(prev), axis / np.linalg.norm(axis), float(M)))
+        self.moments.append(EndMoment(int(e), int(prev), axis, float(M)))
+
+    def _couple(self, patch, moment, end, follower):
+        from .couples import EndCouple, end_frame
+
+        self._patch_nodes(patch, end)
+        m = np.asarray(moment, float)
+        if m.shape != (3,) or not np.all(np.isfinite(m)):
+            raise ValueError(f"an end moment needs a finite 3-vector, got {np.asarray(moment).tolist()}")
+        fr = end_frame(self.model, patch, end)
+        if follower:  # components in the reference end triad
+            m = np.array([fr.T @ m, fr.A2 @ m, fr.A3 @ m])
+        self.couples.append(EndCouple(fr, m, bool(follower)))
+        return self.couples[-1]
+
+    def dead_moment(self, patch, moment, end="end"):
+        """Dead end moment: the spatial vector ``moment`` (3,) [force × length] at λ = 1, fixed in space,
+        acting on the rotation of the end cross-section (bending and torsional parts; not conservative in
+        3-D, see :mod:`isofin_fx.couples`).  Returns the :class:`~isofin_fx.couples.EndCouple`."""
+        return self._couple(patch, moment, end, follower=False)
+
+    def follower_moment(self, patch, moment, end="end"):
+        """Follower end moment: ``moment`` (3,) is its spatial vector at the reference state (λ = 1); it turns
+        with the end cross-section (fixed components in its director triad).  Returns the EndCouple."""
+        return self._couple(patch, moment, end, follower=True)
 
 
 def split_effects(name):
@@ -173,7 +209,8 @@ def infer_effects(scene):
     flat = np.abs(m.X[:, 2]).max() <= 1e-12 * scale
     z_loads = any(c in (2, 3) and v != 0 for (_, c), v in scene.forces.items())
     z_disp = any(c == 2 and v != 0 for (_, c), v in scene.prescribed.items())
-    moments_z = all(abs(abs(mo.axis[2]) - 1) < 1e-14 for mo in scene.moments)
+    moments_z = all(abs(abs(mo.axis[2]) - 1) < 1e-14 for mo in scene.moments) and all(
+        _along_z(c.reference_moment()) for c in scene.couples)
     if flat and not z_loads and not z_disp and moments_z:
         return "planar", "geometry, loads and supports lie in the plane z = 0"
     straight = all(_is_straight(p.curve) for p in m.patches if p.role != "strip")
@@ -181,11 +218,18 @@ def infer_effects(scene):
     torques = any(c == 3 and v != 0 for (_, c), v in scene.forces.items()) or \
         any(c == 3 and v != 0 for (_, c), v in scene.prescribed.items()) or \
         any(abs(abs(mo.axis[2]) - 1) >= 1e-14 for mo in scene.moments)
-    if straight and iso and not torques:
+    joints = bool(m.joints) or bool(scene.couples)  # rotations of the whole section: the twist DOF is needed
+    if straight and iso and not torques and not joints:
         return "torsion-free", "straight patches with isotropic sections and no applied twist"
     why = [w for w, c in (("curved patches", not straight), ("anisotropic sections", not iso),
-                          ("applied twist or torque", torques)) if c]
+                          ("applied twist or torque", torques),
+                          ("rigid joints or 3-D end moments", joints)) if c]
     return "spatial", "spatial kinematics needed: " + ", ".join(why or ["out-of-plane scene"])
+
+
+def _along_z(v):
+    n = np.linalg.norm(v)
+    return n == 0 or abs(abs(v[2]) - n) <= 1e-14 * n
 
 
 def _is_straight(curve, tol=1e-10):
