@@ -578,70 +578,52 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
     return results
 
 
-def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf, U0=None, stop=None):
-    """Crisfield's cylindrical arc-length method for load-controlled scenes (no non-zero prescribed values).
+def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf, U0=None, stop=None,
+               limit_tol=1e-8):
+    """Crisfield's cylindrical arc-length method for load-controlled scenes (no non-zero prescribed values):
+    nodal loads, end moments and 3-D (dead or follower) end moments, all scaled by λ.
 
     Each step moves a distance ``ds`` in DOF space (‖Δu‖ = ds); the load factor follows, through limit
     points.  The increment is halved on failure (up to ``options.max_cuts`` times) and regrown after success.
+    The reference load q = −∂R/∂λ is re-evaluated at every iterate (moments depend on the state).
     ``stop(result)`` returning True ends the trace early.  Returns the list of StepResults.
+
+    Limit points: after each converged step the tangent load increment dλ/ds = ±1/‖K⁻¹q‖ (its sign that of
+    the step's direction) is evaluated at the new state; a change of sign against the step's own predictor
+    means the step passed a limit point (a maximum or minimum of λ; bifurcations, where dλ/ds keeps its
+    sign, are not detected).  It is refined by regula falsi (Illinois) on dλ/ds = 0 along the path, with
+    arc-length steps back from the new state, until the quadratic estimate of λ at the limit differs from
+    the refined state's λ by at most ``limit_tol`` · |λ| (at most 30 trial steps), and reported in the
+    step's ``timings["limit_point"]``: a dict with ``lam`` (the estimate of λ at the limit), ``lam_state``
+    (λ of the refined state), ``lam_error`` (their difference, the error estimate), ``U`` (the refined
+    state), ``kind`` ("maximum" or "minimum"), ``trials``, ``converged`` and ``error`` (the message if a
+    trial step failed, else None).  :func:`limit_points` lists them; :func:`limit_point_row` gives the CSV
+    columns (``report.RunWriter(row=limit_point_row)``).
     """
     opt = options or NewtonOptions()
     if not (np.isfinite(ds) and ds > 0) or n_steps < 1:
         raise ValueError(f"arc-length control needs ds > 0 and n_steps >= 1, got ds={ds}, n_steps={n_steps}")
+    if not (0 < limit_tol < 1):
+        raise ValueError(f"limit_tol must lie in (0, 1), got {limit_tol}")
     if problem.linearised:
         raise ValueError(f"arc-length continuation needs a nonlinear effect set, not {problem.effects!r}")
     if np.any(problem.fixed_values != 0):
         raise ValueError("arc-length control needs a load-controlled scene (all prescribed values zero)")
-    if not np.any(problem.f_ext) and not problem.scene.moments:
+    if not np.any(problem.f_ext) and not problem.scene.moments and not problem.couples:
         raise ValueError("arc-length control needs a load (the scene has none)")
-    if problem.scene.moments:
-        raise ValueError("arc-length control supports nodal loads only")
     problem.check_supported()
     U = np.zeros((problem.n_nodes, 4)) if U0 is None else np.array(U0, dtype=float)
     out = problem.evaluate(U, 0.0, order=1)
     results = [StepResult(0, 0.0, U, 0, [], out["energy"], out["external"], out["f_int"], 0.0)]
     if callback:
         callback(results[0])
-    q = problem.f_ext.copy()
-    q[problem.fixed] = 0.0
+    ut = _load_tangent(problem, U, 0.0)
     dir_prev, lam, dsk, cuts = None, 0.0, ds, 0
     while len(results) <= n_steps and lam < lam_max:
         t0 = time.perf_counter()
-        u0 = problem.dofs(results[-1].U)
         hist = []
         try:
-            out = problem.evaluate(results[-1].U, lam, order=2)
-            ut = problem.solve_linear(q)
-            sgn = 1.0 if dir_prev is None else np.sign(ut @ dir_prev) or 1.0
-            dlam = sgn * dsk / np.linalg.norm(ut)
-            du = dlam * ut
-            lam_k = lam + dlam
-            u = u0 + du
-            corr = du
-            for it in range(opt.max_iter + 1):
-                Uk = problem.nodal(u, results[-1].U)
-                out = problem.evaluate(Uk, lam_k, order=2)
-                rn = np.linalg.norm(out["residual"][problem.free])
-                if not np.isfinite(rn):
-                    raise FloatingPointError("residual is NaN/inf")
-                hist.append(rn)
-                if it > 0 and _converged(problem, out, corr, Uk, results[-1].U, lam_k, it, opt):
-                    break
-                if it == opt.max_iter:
-                    raise FloatingPointError("no convergence")
-                dur = problem.solve_linear(-out["residual"])
-                dut = problem.solve_linear(q)
-                # ‖Δu + dur + δλ dut‖² = ds²  →  a δλ² + b δλ + c = 0
-                a_, b_, c_ = dut @ dut, 2 * dut @ (du + dur), (du + dur) @ (du + dur) - dsk**2
-                disc = b_ * b_ - 4 * a_ * c_
-                if disc < 0:
-                    raise FloatingPointError("arc-length constraint has no real root")
-                roots = ((-b_ + np.sqrt(disc)) / (2 * a_), (-b_ - np.sqrt(disc)) / (2 * a_))
-                cand = [du + dur + r * dut for r in roots]
-                k = int(np.argmax([c @ du for c in cand]))  # the root that keeps going forward
-                corr = cand[k] - du
-                du, lam_k = cand[k], lam_k + roots[k]
-                u = u0 + du
+            Uk, lam_k, du, it, out, sgn = _arc_step(problem, results[-1].U, lam, ut, dsk, dir_prev, opt, hist)
         except FloatingPointError as err:
             cuts += 1
             if cuts > opt.max_cuts:
@@ -655,8 +637,13 @@ def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf
         dir_prev = du
         lam = lam_k
         problem.update_frames(Uk, opt.rebase)
+        g_prev = sgn / np.linalg.norm(ut)  # dλ/ds at the step's start
+        ut = _load_tangent(problem, Uk, lam)
+        tim = {}
+        if np.sign(ut @ du) != sgn:  # dλ/ds changed sign within the step: a limit point
+            tim["limit_point"] = _refine_limit(problem, Uk, lam, du, ut, g_prev, opt, limit_tol)
         res = StepResult(len(results), lam, Uk, it, hist, out["energy"], out["external"], out["f_int"],
-                         time.perf_counter() - t0)
+                         time.perf_counter() - t0, tim)
         results.append(res)
         if callback:
             callback(res)
@@ -664,6 +651,109 @@ def arc_length(problem, ds, n_steps, options=None, callback=None, lam_max=np.inf
             break
         dsk = min(dsk * opt.growth, ds)
     return results
+
+
+def _load_tangent(problem, U, lam):
+    """u_t = K⁻¹ q (n_dofs,) at the state (U, λ): the displacement per unit load factor along the path."""
+    out = problem.evaluate(U, lam, order=2)
+    q = out["loads"].copy()
+    q[problem.fixed] = 0.0
+    return problem.solve_linear(q)
+
+
+def _arc_step(problem, U0, lam0, ut, ds, forward, opt, hist):
+    """One cylindrical arc-length step of length ``ds`` from the converged state (U0, λ0) with load tangent
+    ``ut`` there, its predictor ±ds ut/‖ut‖ pointing along ``forward`` (n_dofs,) (None: increasing λ).
+
+    Returns (U, λ, Δu, iterations, evaluate output, predictor sign); residual norms are appended to ``hist``;
+    raises FloatingPointError when Newton fails."""
+    u0 = problem.dofs(U0)
+    sgn = 1.0 if forward is None else (np.sign(ut @ forward) or 1.0)
+    dlam = sgn * ds / np.linalg.norm(ut)
+    du = dlam * ut
+    lam_k = lam0 + dlam
+    corr = du
+    for it in range(opt.max_iter + 1):
+        Uk = problem.nodal(u0 + du, U0)
+        out = problem.evaluate(Uk, lam_k, order=2)
+        rn = np.linalg.norm(out["residual"][problem.free])
+        if not np.isfinite(rn):
+            raise FloatingPointError("residual is NaN/inf")
+        hist.append(rn)
+        if it > 0 and _converged(problem, out, corr, Uk, U0, lam_k, it, opt):
+            return Uk, lam_k, du, it, out, sgn
+        if it == opt.max_iter:
+            raise FloatingPointError("no convergence")
+        q = out["loads"].copy()
+        q[problem.fixed] = 0.0
+        dur = problem.solve_linear(-out["residual"])
+        dut = problem.solve_linear(q)
+        # ‖Δu + dur + δλ dut‖² = ds²  →  a δλ² + b δλ + c = 0
+        a_, b_, c_ = dut @ dut, 2 * dut @ (du + dur), (du + dur) @ (du + dur) - ds**2
+        disc = b_ * b_ - 4 * a_ * c_
+        if disc < 0:
+            raise FloatingPointError("arc-length constraint has no real root")
+        roots = ((-b_ + np.sqrt(disc)) / (2 * a_), (-b_ - np.sqrt(disc)) / (2 * a_))
+        cand = [du + dur + r * dut for r in roots]
+        k = int(np.argmax([c @ du for c in cand]))  # the root that keeps going forward
+        corr = cand[k] - du
+        du, lam_k = cand[k], lam_k + roots[k]
+
+
+def _refine_limit(problem, Uk, lam_k, du_k, ut_k, g_prev, opt, tol, max_trials=30):
+    """The limit point passed by the step of increment ``du_k`` (n_dofs,) that ended at (Uk, λk) (see
+    :func:`arc_length`): regula falsi on g(σ) = dλ/ds (along du_k) at the state an arc-length step of length
+    σ back from Uk reaches; g(0) from the load tangent ``ut_k`` at Uk, g(|du_k|) = ``g_prev`` the step's
+    slope at its start.  Returns the report dict of :func:`arc_length`."""
+    t0 = time.perf_counter()
+
+    def slope(ut, d):  # dλ/ds along d
+        return (np.sign(ut @ d) or 1.0) / np.linalg.norm(ut)
+
+    sa, fa = 0.0, slope(ut_k, du_k)  # the bracket: σ and g at its ends
+    sb, fb = float(np.linalg.norm(du_k)), g_prev
+    kind = "maximum" if g_prev > 0 else "minimum"
+    best, side, trials, message = None, 0, 0, None
+    while trials < max_trials:
+        sig = (sa * fb - sb * fa) / (fb - fa)
+        trials += 1
+        try:
+            U, lam = _arc_step(problem, Uk, lam_k, ut_k, sig, -du_k, opt, [])[:2]
+            g = slope(_load_tangent(problem, U, lam), du_k)
+        except FloatingPointError as e:
+            message = str(e)
+            break
+        gp = (fb - fa) / (sb - sa)  # dg/dσ across the bracket (> 0 at a maximum)
+        # λ along the backward path: dλ/dσ = −g, so the stationary value is λ + g²/(2 g')
+        cand = dict(lam=lam + g * g / (2.0 * gp), lam_state=lam, U=U)
+        cand["lam_error"] = abs(cand["lam"] - lam)
+        if best is None or cand["lam_error"] < best["lam_error"]:
+            best = cand
+        if best["lam_error"] <= tol * abs(lam):
+            break
+        if np.sign(g) == np.sign(fa):  # Illinois: halve the end kept twice in a row
+            sa, fa = sig, g
+            fb, side = (fb * 0.5 if side == 1 else fb), 1
+        else:
+            sb, fb = sig, g
+            fa, side = (fa * 0.5 if side == -1 else fa), -1
+    if best is None:
+        best = dict(lam=lam_k, lam_state=lam_k, U=Uk, lam_error=float("inf"))
+    return dict(lam=float(best["lam"]), lam_state=float(best["lam_state"]), lam_error=float(best["lam_error"]),
+                U=best["U"], kind=kind, trials=trials, converged=bool(best["lam_error"] <= tol * abs(best["lam_state"])),
+                error=message, seconds=time.perf_counter() - t0)
+
+
+def limit_points(results):
+    """The limit points an :func:`arc_length` run reported, in path order (list of dicts, see there)."""
+    return [r.timings["limit_point"] for r in results if "limit_point" in r.timings]
+
+
+def limit_point_row(problem, result):
+    """CSV columns of a step for ``report.RunWriter(row=limit_point_row)``: ``limit_lam`` and
+    ``limit_lam_error`` of the limit point the step passed (NaN where it passed none)."""
+    lp = result.timings.get("limit_point")
+    return dict(limit_lam=lp["lam"] if lp else float("nan"), limit_lam_error=lp["lam_error"] if lp else float("nan"))
 
 
 def linear_solve(problem, lam=1.0, callback=None):
