@@ -175,6 +175,14 @@ class Problem:
                 self.f_ext[node * self.bs + pos[c]] += v
             elif v != 0.0:
                 raise ValueError(f"a load on node {node} component {c} has no DOF in effect set {self.effects!r}")
+        for nodes, vals in sc.point_loads:  # consistent loads of load_at: on prescribed DOFs, part of the reaction
+            for node, row in zip(nodes, vals):
+                for c, v in enumerate(row):
+                    if v != 0.0 and (node, c) not in sc.prescribed:
+                        if c not in pos:
+                            raise ValueError(f"a point load (Scene.load_at) on node {node} component {c} has no "
+                                             f"DOF in effect set {self.effects!r}")
+                        self.f_ext[node * self.bs + pos[c]] += v
 
     # ------------------------------------------------------------------------------------------------------
     def dofs(self, U):

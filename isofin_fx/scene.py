@@ -75,6 +75,7 @@ class Scene:
     forces: dict = field(default_factory=dict)  # (node, comp) -> dead load at λ = 1
     moments: list = field(default_factory=list)
     couples: list = field(default_factory=list)  # 3-D dead and follower end moments (couples.EndCouple)
+    point_loads: list = field(default_factory=list)  # (nodes (k,), nodal loads (k, 4)) of load_at
     effects: str = None  # None: inferred by :func:`infer_effects`
 
     def _check_node(self, node):
@@ -103,6 +104,32 @@ class Scene:
         vals = _values(values, len(comps), "loads")
         for c, v in zip(comps, vals):
             self.forces[(node, c)] = self.forces.get((node, c), 0.0) + float(v)
+
+    def load_at(self, patch, u, force=(0.0, 0.0, 0.0), torque=0.0):
+        """Dead point load at parameter ``u`` of ``patch`` (anywhere, not only at a node), added to the loads:
+        a force (3,) [force] and a torque [force × length] about the patch's axis there, at λ = 1.
+
+        Its consistent nodal loads are R_j(u) F on the translations and R_j(u) s_j T on the twists of the
+        control points j with R_j(u) ≠ 0 (the work of the point load on the interpolated displacement and
+        twist).  The load sits inside a span where the exact solution has a kink in its third derivative
+        (the shear jump): the spline converges to it at the patch's rate (docs/beams.md: measured), exactly
+        only with a knot there of multiplicity p − 1 (curves.insert_knot before building the model)."""
+        from .nurbs import nurbs_basis
+
+        n = len(self.model.patches)
+        if not (isinstance(patch, (int, np.integer)) and 0 <= patch < n):
+            raise ValueError(f"patch {patch!r} does not exist (model has {n} patches)")
+        pt = self.model.patches[patch]
+        c = pt.curve
+        lo, hi = c.knots[0], c.knots[-1]
+        if not (np.isfinite(u) and lo <= u <= hi):
+            raise ValueError(f"load parameter u = {u} lies outside patch {patch}'s parameter range [{lo}, {hi}]")
+        F = _values(force, 3, "point force")
+        T = _values(torque, 1, "point torque")[0]
+        span, R = nurbs_basis(c.knots, c.degree, c.weights, np.array([float(u)]))
+        idx = span[0] - c.degree + np.arange(c.degree + 1)
+        sign = self.model.twist_signs(patch)[idx]
+        self.point_loads.append((pt.nodes[idx].copy(), np.column_stack([np.outer(R[0, 0], F), R[0, 0] * sign * T])))
 
     def _patch_nodes(self, patch, end):
         n = len(self.model.patches)
@@ -208,6 +235,7 @@ def infer_effects(scene):
     scale = max(1.0, np.abs(m.X).max())
     flat = np.abs(m.X[:, 2]).max() <= 1e-12 * scale
     z_loads = any(c in (2, 3) and v != 0 for (_, c), v in scene.forces.items())
+    z_loads = z_loads or any(np.any(v[:, 2:] != 0) for _, v in scene.point_loads)
     z_disp = any(c == 2 and v != 0 for (_, c), v in scene.prescribed.items())
     moments_z = all(abs(abs(mo.axis[2]) - 1) < 1e-14 for mo in scene.moments) and all(
         _along_z(c.reference_moment()) for c in scene.couples)
@@ -216,6 +244,7 @@ def infer_effects(scene):
     straight = all(_is_straight(p.curve) for p in m.patches if p.role != "strip")
     iso = all(p.section.I2 == p.section.I3 for p in m.patches)
     torques = any(c == 3 and v != 0 for (_, c), v in scene.forces.items()) or \
+        any(np.any(v[:, 3] != 0) for _, v in scene.point_loads) or \
         any(c == 3 and v != 0 for (_, c), v in scene.prescribed.items()) or \
         any(abs(abs(mo.axis[2]) - 1) >= 1e-14 for mo in scene.moments)
     joints = bool(m.joints) or bool(scene.couples)  # rotations of the whole section: the twist DOF is needed
