@@ -142,8 +142,13 @@ class Model:
         self.patches.append(Patch(curve, nodes, section, material, role, tuple(terms), factor, fibre, dirs))
         return nodes
 
-    def add_strip(self, nodes3, section, material, factor=100.0):
-        """Bending strip over three existing nodes (C, A, M): one degree-2 element, bending term only."""
+    def add_strip(self, nodes3, section, material, factor=1e4):
+        """Bending strip over three existing nodes (C, A, M): one degree-2 element, bending term only.
+
+        ``factor`` multiplies E.  The strip's compliance is an error ∝ 1/factor (a kink M/k_strip): measured
+        on the two-patch roll-up, tip error 3.3e-4 L at 100, 3.4e-6 L at 1e4 (below the single patch's
+        discretisation error 5.9e-6), same Newton cost, condition number ∝ factor (1.4e11 at 1e4); the
+        default 1e4 follows (docs/beams.md).  Network junctions pass their own factor (100, the paper's)."""
         nodes3 = np.asarray(nodes3, dtype=np.int64)
         if nodes3.shape != (3,) or nodes3.min() < 0 or nodes3.max() >= self.n_nodes:
             raise ValueError(f"a strip needs 3 existing node ids, got {nodes3.tolist()}")
@@ -156,14 +161,20 @@ class Model:
                                   tangents=d))
         return len(self.patches) - 1
 
-    def join(self, first, second, factor=100.0):
+    def join(self, first, second, factor=1e4):
         """Bending strip across the joint of patch ``first`` (its end) and patch ``second`` (its start).
 
-        The patches must share the joint node (pass ``shared={0: end_node}`` when adding ``second``).
+        The patches must share the joint node (pass ``shared={0: end_node}`` when adding ``second``).  The
+        strip is a patch (it takes the next patch number).  At a kink in 3-D the shared node's one twist θ
+        is a rotation about one member's axis only, so out of the plane of the kink this is not a rigid
+        joint (docs/beams.md, measured): use :meth:`rigid_joint` there.
         """
         a, b = self.patches[first], self.patches[second]
         if a.nodes[-1] != b.nodes[0]:
-            raise ValueError(f"patches {first} and {second} do not share a joint node")
+            raise ValueError(f"patches {first} and {second} do not share a joint node (end node {a.nodes[-1]} of "
+                             f"patch {first}, start node {b.nodes[0]} of patch {second}); note that strips are "
+                             "patches too (each add_strip/join appends one, shifting later patch numbers); "
+                             "Model.rigid_joint joins members without adding a patch")
         return self.add_strip([a.nodes[-2], a.nodes[-1], b.nodes[1]], a.section, a.material, factor)
 
 

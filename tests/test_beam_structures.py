@@ -178,7 +178,7 @@ def test_arc_length_reports_both_limit_points_of_von_mises_truss(tmp_path):
 
 def test_arc_length_limit_point_of_arch():
     """DaDeppo–Schmidt clamped–hinged arch under a crown load (benchmarks.md): the one limit point is found
-    and refined to 1e-8; λ_lim within 0.1 % of the published 8.973 (measured 8.9757, +0.03 %) and not below
+    and refined to 1e-8; λ_lim within 0.1 % of the published 8.973 (measured 8.9740, +0.012 %, with the default strip factor 1e4 at the crown) and not below
     the largest λ of the trace's steps."""
     s, crown = B.arch_scene()
     s.prescribed.pop((crown, 1))
