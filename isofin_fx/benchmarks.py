@@ -195,7 +195,7 @@ def arch_scene(degree=6, n_elements=16, v_max=1.18, effects=None):
     c2 = curves.circular_arc([0, 0, 0], R, np.pi / 2, np.radians(-17.5), degree=degree, n_elements=n_elements)
     n1 = m.add_patch(c1, sec, mat)
     n2 = m.add_patch(c2, sec, mat, shared={0: n1[-1]})
-    m.join(0, 1)
+    m.join(0, 1, factor=100.0)  # the paper's strip factor
     s = Scene(m, effects=effects)
     s.clamp(0, "start")
     s.pin(n2[-1], twist=False)

@@ -196,6 +196,39 @@ class RigidJoint:
         return f
 
 
+@dataclass
+class EndHold:
+    """Penalty holding the tangent direction of a patch end, its stretch free (the free-stretch clamp for
+    an oblique tangent, Scene.clamp): W = k (1 − t·T0) = k φ²/2 + O(φ⁴) for a tilt φ of the end chord's
+    direction t from the reference T0; ``k`` [moment per rad].  The end node's translations and twist are
+    prescribed with it, so together they hold the end section's position and rotation."""
+
+    frame: EndFrame
+    k: float
+
+    @property
+    def nodes(self):
+        return self.frame.nodes
+
+    def frames(self):
+        return []  # (no twist parametrisation: nothing to rebase)
+
+    def copy(self):
+        return replace(self, frame=_copy_frame(self.frame))
+
+    def energy(self, x, theta):
+        c = x[1] - x[0]
+        return (self.k * (1.0 - self.frame.T @ c / np.sqrt(c @ c))).real
+
+    def forces(self, x, theta):
+        """∂W/∂(u, θ) (2, 4) of the chord's nodes; complex-safe."""
+        c = x[1] - x[0]
+        n = np.sqrt(c @ c)
+        t = c / n
+        g = -self.k * (self.frame.T - (self.frame.T @ t) * t) / n
+        return self.frame.scatter(np.concatenate([g, np.zeros(1, dtype=g.dtype)]), dtype=g.dtype)
+
+
 def rigid_joint(model, first, second, factor):
     """:class:`RigidJoint` of patch ends ``first`` = (patch, end) and ``second`` (see Model.rigid_joint)."""
     fa, fb = end_frame(model, *first), end_frame(model, *second)
@@ -213,6 +246,13 @@ def rigid_joint(model, first, second, factor):
     k_rot, k_gap = factor * max(ka[0], kb[0]), factor * max(ka[1], kb[1])
     R0 = np.stack([fa.T, fa.A2, fa.A3]) @ np.stack([fb.T, fb.A2, fb.A3], axis=1)
     return RigidJoint(fa, fb, float(k_rot), float(k_gap), R0)
+
+
+def end_hold(model, patch, end, factor):
+    """:class:`EndHold` at ``end`` of ``patch`` with k = factor × the end leg's bending stiffness
+    max(EI, GJ)/ℓ."""
+    fr = end_frame(model, patch, end)
+    return EndHold(fr, float(factor * _member_stiffness(model, fr)[0]))
 
 
 def _member_stiffness(model, fr):

@@ -61,6 +61,7 @@ class Problem:
         # working copies: their frames are rebased with the kernel's (update_frames), the scene's stay
         self.couples = [c.copy() for c in scene.couples]
         self.joints = [j.copy() for j in model.joints]
+        self.holds = [h.copy() for h in scene.holds]
         self.groups = element_groups(model, n_gauss)
         for g in self.groups:
             if self.dof_set in ("planar", "torsion-free"):
@@ -81,6 +82,7 @@ class Problem:
         self._setup_constraints()
         self._moment_rank = self._block_ranks([(mo.prev, mo.end) for mo in scene.moments])
         self._couple_rank = self._block_ranks([c.nodes for c in self.couples])
+        self._hold_rank = self._block_ranks([h.nodes for h in self.holds])
         self._buffers = [dict(Ke=np.zeros((g.cells.shape[0],) + (self.bs * g.cells.shape[1],) * 2),
                               Fe=np.zeros((g.cells.shape[0], self.bs * g.cells.shape[1])),
                               En=np.zeros((g.cells.shape[0], 3)),
@@ -125,8 +127,9 @@ class Problem:
                                       np.ascontiguousarray(K[np.ix_(rows, rows)])[None])
 
     def _rotation_terms(self, U, lam, order, f_int, f_abs, energy):
-        """Rigid joints (internal: energy into role "strip", bending column; forces into f_int, f_abs; this
-        rank's chunk) and 3-D end moments (returned: their nodal forces (n_dofs,) at λ = 1, all ranks; their
+        """Rigid joints and the direction holds of oblique free-stretch clamps (internal: energy into role
+        "strip", bending column; forces into f_int, f_abs; this rank's chunk of the joints, the holds on one
+        rank) and 3-D end moments (returned: their nodal forces (n_dofs,) at λ = 1, all ranks; their
         tangent −λ ∂f/∂u on one rank) at state U."""
         X = self.scene.model.X
         if self.joints:
@@ -143,6 +146,18 @@ class Problem:
                     np.add.at(f_abs, dofs, np.abs(fj))
                 if order >= 2:
                     self._add_block(j.nodes, complex_jacobian(j.forces, x, th), self.layout.cells[k][i - lo])
+        for i, h in enumerate(self.holds):
+            if self.comm.rank != self._hold_rank[i]:
+                continue
+            x, th = X[h.nodes] + U[h.nodes, :3], U[h.nodes, 3]
+            energy[ROLES.index("strip"), 1] += h.energy(x, th)
+            if order >= 1:
+                rows, dofs = self._local_dofs(h.nodes)
+                fh = h.forces(x, th).ravel()[rows]
+                np.add.at(f_int, dofs, fh)
+                np.add.at(f_abs, dofs, np.abs(fh))
+            if order >= 2:
+                self._add_block(h.nodes, complex_jacobian(h.forces, x, th))
         f_c = np.zeros(self.n_dofs)
         for i, c in enumerate(self.couples):
             x, th = X[c.nodes] + U[c.nodes, :3], U[c.nodes, 3]
@@ -534,7 +549,7 @@ class Problem:
             # twist DOF) drop out: work in an orthonormal basis of the modes' span
             Ub, sb, _ = np.linalg.svd(Mf, full_matrices=False)
             basis = Ub[:, sb > 1e-10 * sb.max()]
-            R = basis[fixed]
+            R = np.vstack([basis[fixed], self._hold_rows() @ basis])
             if R.shape[0] == 0:
                 null = np.eye(basis.shape[1])
             else:
@@ -547,6 +562,18 @@ class Problem:
                 out.append(f"piece {k} (nodes {nodes.min()}-{nodes.max()}, {len(nodes)} nodes): "
                            + ", ".join(names[i] for i in free))
         return out
+
+    def _hold_rows(self):
+        """(2 per hold, n_dofs) the constraints the direction holds of oblique free-stretch clamps add to the
+        supports: the neighbour node's translations normal to the held tangent."""
+        rows = []
+        for h in self.holds:
+            nb = h.nodes[1 - h.frame.end]
+            for n in (h.frame.A2, h.frame.A3):
+                r = np.zeros((self.n_nodes, 4))
+                r[nb, :3] = n
+                rows.append(self.dofs(r))
+        return np.array(rows).reshape(-1, self.n_dofs)
 
     def check_supported(self):
         """Raise ValueError naming the free rigid-body modes, if any (see :meth:`free_rigid_modes`)."""

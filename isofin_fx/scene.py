@@ -76,6 +76,7 @@ class Scene:
     moments: list = field(default_factory=list)
     couples: list = field(default_factory=list)  # 3-D dead and follower end moments (couples.EndCouple)
     point_loads: list = field(default_factory=list)  # (nodes (k,), nodal loads (k, 4)) of load_at
+    holds: list = field(default_factory=list)  # direction penalties of oblique free-stretch clamps (couples.EndHold)
     effects: str = None  # None: inferred by :func:`infer_effects`
 
     def _check_node(self, node):
@@ -139,14 +140,17 @@ class Scene:
             raise ValueError(f"patch end must be 'start' or 'end', got {end!r}")
         return self.model.patches[patch].nodes
 
-    def clamp(self, patch, end="start", free_stretch=False):
+    def clamp(self, patch, end="start", free_stretch=False, hold_factor=1e6):
         """Clamp a patch end: translations of the end node and its neighbour, twist of the end node.
 
         Fixing the neighbour also fixes the end's axial strain to zero (the reference code's clamp): an
         O(h) over-constraint, with an error proportional to the axial strain the exact solution has there
         (docs: README "Accuracy and cost").  ``free_stretch=True`` leaves the neighbour free along the
-        end tangent, which then must be a coordinate axis (else ValueError): position, direction and twist
-        are held, the stretch is free.
+        end tangent: position, direction and twist are held, the stretch is free.  Along a coordinate axis
+        the neighbour's two transverse components are prescribed (exact); for any other tangent the end
+        node is prescribed and the direction is held by a penalty (:class:`~isofin_fx.couples.EndHold`,
+        k = ``hold_factor`` × max(EI, GJ)/ℓ of the end leg; the tilt it lets through is M/k, a fraction
+        ~ ℓ/(hold_factor L) of the end rotations: docs/beams.md, measured).
         """
         nodes = self._patch_nodes(patch, end)
         e, nb = (nodes[0], nodes[1]) if end == "start" else (nodes[-1], nodes[-2])
@@ -156,8 +160,12 @@ class Scene:
             t = self.model.X[nb] - self.model.X[e]
             axis = int(np.argmax(np.abs(t)))
             if np.abs(np.delete(t, axis)).max() > 1e-12 * np.abs(t).max():
-                raise ValueError(f"free_stretch clamp of patch {patch}: the end tangent {t / np.linalg.norm(t)} "
-                                 "is not along a coordinate axis")
+                from .couples import end_hold
+
+                if not (np.isfinite(hold_factor) and hold_factor > 0):
+                    raise ValueError(f"hold_factor must be finite and > 0, got {hold_factor}")
+                self.holds.append(end_hold(self.model, patch, end, hold_factor))
+                return
             comps.remove(axis)
         self.fix(nb, comps)
 

@@ -178,7 +178,7 @@ def test_arc_length_reports_both_limit_points_of_von_mises_truss(tmp_path):
 
 def test_arc_length_limit_point_of_arch():
     """DaDeppo–Schmidt clamped–hinged arch under a crown load (benchmarks.md): the one limit point is found
-    and refined to 1e-8; λ_lim within 0.1 % of the published 8.973 (measured 8.9740, +0.012 %, with the default strip factor 1e4 at the crown) and not below
+    and refined to 1e-8; λ_lim within 0.1 % of the published 8.973 (measured 8.9757, +0.03 %; 8.9740 with strip factor 1e4 at the crown) and not below
     the largest λ of the trace's steps."""
     s, crown = B.arch_scene()
     s.prescribed.pop((crown, 1))
@@ -303,6 +303,37 @@ def test_point_load_between_nodes(knot):
     assert w_a == pytest.approx(P * a**3 / (3 * EI), rel=1e-9 if knot else 1e-4)
 
 
+def _free_stretch_cantilever(direction, Q):
+    """Cantilever (p = 6 × 10, r = 1e-2) along ``direction`` with a free-stretch clamp, tip force
+    Q (0.3e-3 EA, 2 EI, EI) (stretch and bending in two planes), 4 steps: (tip, neighbour) displacements in
+    the beam's own axes (Qᵀ u)."""
+    m = Model()
+    sec, mat = circular_section(1e-2), Material(1e6, 0.3)
+    n = m.add_patch(B.straight_patch(1.0, 6, 10, direction), sec, mat)
+    s = Scene(m)
+    s.clamp(0, free_stretch=True)
+    s.load(n[-1], (0, 1, 2), Q @ np.array([0.3e-3 * mat.E * sec.A, 2 * mat.E * sec.I2, mat.E * sec.I2]))
+    U = solve(Problem(s), n_steps=4)[-1].U
+    return Q.T @ U[n[-1], :3], Q.T @ U[n[1], :3]
+
+
+def test_free_stretch_clamp_at_any_tangent():
+    """The free-stretch clamp of a cantilever along (1, 2, 2)/3 (direction held by a penalty, hold_factor
+    1e6) gives the rotated answer of the same cantilever along x (the exact clamp: transverse components of
+    the neighbour prescribed) within 2e-8 L (measured 2.7e-9; 2.7e-7 at hold_factor 1e4, ∝ 1/factor); the
+    neighbour stretches freely (axial displacement as along x within 1e-9 L) and moves normal to the
+    tangent by ≤ 1e-9 L (measured 1.6e-10)."""
+    d = np.array([1.0, 2, 2]) / 3
+    e2 = np.cross(d, [0, 0, 1.0])
+    e2 /= np.linalg.norm(e2)
+    Q = np.stack([d, e2, np.cross(d, e2)], axis=1)
+    tip_x, nb_x = _free_stretch_cantilever((1.0, 0, 0), np.eye(3))
+    tip, nb = _free_stretch_cantilever(d, Q)
+    assert np.abs(tip - tip_x).max() <= 2e-8
+    assert abs(nb[0] - nb_x[0]) <= 1e-9 and nb_x[0] > 1e-6
+    assert np.abs(nb[1:]).max() <= 1e-9
+
+
 # ---------------------------------------------------------------------------------------------------------
 # failure modes name their cause
 
@@ -333,6 +364,8 @@ CASES = {
     "3-D moment without the twist DOF": (_torsion_free_couple, "no twist DOF.*'spatial'"),
     "moment of the wrong shape": (lambda: _cantilever(n_elements=2, degree=3)[0].dead_moment(0, [1.0, 2]),
                                   "finite 3-vector"),
+    "free-stretch hold factor": (lambda: _cantilever(n_elements=2, degree=3, direction=(1.0, 1, 0))[0].clamp(
+        0, free_stretch=True, hold_factor=-1.0), "hold_factor must be finite and > 0"),
     "rigid joint on a missing patch": (lambda: Model().rigid_joint(0, 1), "patch 0 does not exist"),
     "point load outside the patch": (lambda: _cantilever(n_elements=2, degree=3)[0].load_at(0, 1.5, (0, 1.0, 0)),
                                      r"u = 1.5 lies outside patch 0's parameter range \[0.0, 1.0\]"),

@@ -85,7 +85,8 @@ def test_two_point_clamp_is_first_order():
 
 def test_free_stretch_clamp_dofs_and_bad_tangent():
     """free_stretch leaves exactly the neighbour's tangential translation free (x for the mainspring, y
-    for the bend with tangent +y); a clamp whose end tangent is not a coordinate axis raises ValueError."""
+    for the bend with tangent +y); for an end tangent off the coordinate axes the end node is prescribed and
+    the direction is held by one penalty term (Scene.holds; its accuracy: test_beam_structures)."""
     s = B.mainspring_scene(degree=3, n_elements=4, free_stretch=True)
     n0, n1 = s.model.patches[0].nodes[:2]
     assert set(s.prescribed) == {(n0, 0), (n0, 1), (n0, 2), (n0, 3), (n1, 1), (n1, 2)}
@@ -94,8 +95,9 @@ def test_free_stretch_clamp_dofs_and_bad_tangent():
     assert (m1, 1) not in b.prescribed and (m1, 0) in b.prescribed and (m1, 2) in b.prescribed
     m = B.mainspring_scene(degree=3, n_elements=4).model  # reuse the model: a patch along x
     m.X[:] = m.X @ np.array([[np.cos(0.3), np.sin(0.3), 0], [-np.sin(0.3), np.cos(0.3), 0], [0, 0, 1]])
-    with pytest.raises(ValueError, match="not along a coordinate axis"):
-        Scene(m).clamp(0, free_stretch=True)
+    sc = Scene(m)
+    sc.clamp(0, free_stretch=True)
+    assert set(sc.prescribed) == {(n0, c) for c in range(4)} and len(sc.holds) == 1
 
 
 def test_undulated_linear_slope_matches_reaction_differences():
