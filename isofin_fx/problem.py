@@ -381,6 +381,16 @@ class Problem:
                 fe = np.einsum("eij,ej->ei", Ke, de)
                 f_int += np.bincount(idx.ravel(), fe.ravel(), self.n_dofs)
                 np.add.at(energy[:, term], g.role[sl], 0.5 * np.einsum("ei,ei->e", de, fe))
+        X = self.scene.model.X
+        mine = (list(range(*self.layout.element_ranges[len(self.groups)])) if self.joints else [])
+        terms = [self.joints[i] for i in mine] + [h for i, h in enumerate(self.holds)
+                                                  if self.comm.rank == self._hold_rank[i]]
+        for t in terms:  # rigid joints and direction holds: their Hessian at the reference (role "strip")
+            rows, dofs = self._local_dofs(t.nodes)
+            K = complex_jacobian(t.forces, X[t.nodes], np.zeros(len(t.nodes)))[np.ix_(rows, rows)]
+            ft = K @ u[dofs]
+            np.add.at(f_int, dofs, ft)
+            energy[ROLES.index("strip"), 1] += 0.5 * u[dofs] @ ft
         if self.comm.size > 1:
             f_int = self.comm.allreduce(f_int)
             energy = self.comm.allreduce(energy)

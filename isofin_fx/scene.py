@@ -25,6 +25,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .couples import EndCouple, end_frame, end_hold
+from .nurbs import nurbs_basis
+
 EFFECTS = {"planar": (0, 1), "torsion-free": (0, 1, 2), "spatial": (0, 1, 2, 3), "cable": (0, 1, 2)}
 _COMP = {"x": 0, "y": 1, "z": 2, "twist": 3, "ux": 0, "uy": 1, "uz": 2}
 
@@ -115,8 +118,6 @@ class Scene:
         twist).  The load sits inside a span where the exact solution has a kink in its third derivative
         (the shear jump): the spline converges to it at the patch's rate (docs/beams.md: measured), exactly
         only with a knot there of multiplicity p − 1 (curves.insert_knot before building the model)."""
-        from .nurbs import nurbs_basis
-
         n = len(self.model.patches)
         if not (isinstance(patch, (int, np.integer)) and 0 <= patch < n):
             raise ValueError(f"patch {patch!r} does not exist (model has {n} patches)")
@@ -160,8 +161,6 @@ class Scene:
             t = self.model.X[nb] - self.model.X[e]
             axis = int(np.argmax(np.abs(t)))
             if np.abs(np.delete(t, axis)).max() > 1e-12 * np.abs(t).max():
-                from .couples import end_hold
-
                 if not (np.isfinite(hold_factor) and hold_factor > 0):
                     raise ValueError(f"hold_factor must be finite and > 0, got {hold_factor}")
                 self.holds.append(end_hold(self.model, patch, end, hold_factor))
@@ -196,8 +195,6 @@ class Scene:
         self.moments.append(EndMoment(int(e), int(prev), axis, float(M)))
 
     def _couple(self, patch, moment, end, follower):
-        from .couples import EndCouple, end_frame
-
         self._patch_nodes(patch, end)
         m = np.asarray(moment, float)
         if m.shape != (3,) or not np.all(np.isfinite(m)):

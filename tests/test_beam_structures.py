@@ -239,6 +239,19 @@ def test_rigid_joint_frame_loaded_out_of_plane():
     assert U[end0, 3] == pytest.approx(P / GJ, rel=1e-5)
 
 
+def test_rigid_joint_frame_linearised():
+    """The same L-frame in the linearised effect set (one solve of K₀ u = f): tip deflection
+    P L³ (2/(3EI) + 1/GJ) within 1e-5, and the linear model's internal forces K₀ u (which include the joint's
+    Hessian) balance the load on the free DOFs to 1e-9 ‖f‖ (the residual after the solve)."""
+    s, n2, EI, GJ = _l_frame()
+    P = 1e-4 * EI
+    s.load(n2[-1], (2,), P)
+    pb = Problem(s, effects="linearised")
+    res = solve(pb)
+    assert res[-1].U[n2[-1], 2] == pytest.approx(P * (2 / (3 * EI) + 1 / GJ), rel=1e-5)
+    assert res[-1].residuals[1] <= 1e-9 * P
+
+
 def _rigid_state(pb, Q, patches, pivot):
     """State (n_nodes, 4) moving the nodes of ``patches`` rigidly by the rotation Q about ``pivot`` (3,), with
     the twists that turn their (straight) members' sections by Q too."""
