@@ -1,5 +1,5 @@
 """An L-frame with a rigid joint, a dead and a follower end moment and a free-stretch clamp at an oblique
-tangent, solved on any number of ranks; rank 0 saves the state of the last step.
+tangent, solved on any number of ranks; rank 0 saves the state at λ = 1 (arc length: the moments are not conservative).
 
 Usage: [mpirun -n N] python tests/mpi_structures_check.py OUT.npz
 """
@@ -16,7 +16,7 @@ def main(out):
     from isofin_fx.model import Material, Model, circular_section
     from isofin_fx.problem import Problem
     from isofin_fx.scene import Scene
-    from isofin_fx.solvers import solve
+    from isofin_fx.solvers import arc_length
 
     m = Model()
     sec, mat = circular_section(1e-2), Material(1e6, 0.3)
@@ -30,7 +30,7 @@ def main(out):
     s.dead_moment(1, [0.5 * EI, 0.0, 0.2 * EI])
     s.follower_moment(1, [0.0, 0.4 * EI, 0.1 * EI])
     pb = Problem(s, comm=MPI.COMM_WORLD)
-    res = solve(pb, n_steps=3)
+    res = arc_length(pb, ds=0.5, n_steps=50, lam_max=1.0)
     if MPI.COMM_WORLD.rank == 0:
         np.savez(out, U=res[-1].U, n_ranks=MPI.COMM_WORLD.size)
 

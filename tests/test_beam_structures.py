@@ -404,3 +404,20 @@ def test_failure_names_its_cause(case):
     fn, pattern = CASES[case]
     with pytest.raises(ValueError, match=pattern):
         fn()
+
+
+@pytest.mark.mpi
+def test_structures_on_two_ranks_match_serial(tmp_path):
+    """A spatial frame with a rigid joint at a kink, a dead and a follower end moment and an oblique
+    free-stretch clamp (tests/mpi_structures_check.py, arc length to λ = 1) on 2 ranks: the state equals the
+    serial one within 1e-10 of its largest entry (measured 3e-13)."""
+    from pathlib import Path
+
+    from mpi_launch import run_mpi
+
+    script = Path(__file__).resolve().parent / "mpi_structures_check.py"
+    run_mpi(0, script, tmp_path / "serial.npz")
+    run_mpi(2, script, tmp_path / "two.npz")
+    a, b = np.load(tmp_path / "serial.npz"), np.load(tmp_path / "two.npz")
+    assert int(b["n_ranks"]) == 2
+    assert np.abs(a["U"] - b["U"]).max() <= 1e-10 * np.abs(a["U"]).max()
