@@ -130,38 +130,32 @@ class Problem:
         assembly.add_element_matrices(self.A, np.asarray(cells, dtype=np.int32)[None],
                                       np.ascontiguousarray(K[np.ix_(rows, rows)])[None])
 
+    def _internal_terms(self):
+        """[(term, local cells or None)] of the rigid joints (this rank's chunk of their cell group) and the
+        direction holds (on one rank each) that this rank evaluates."""
+        out = []
+        if self.joints:
+            k = len(self.groups)
+            lo, hi = self.layout.element_ranges[k]
+            out += [(self.joints[i], self.layout.cells[k][i - lo]) for i in range(lo, hi)]
+        return out + [(h, None) for i, h in enumerate(self.holds) if self.comm.rank == self._hold_rank[i]]
+
     def _rotation_terms(self, U, lam, order, f_int, f_abs, energy):
         """Rigid joints and the direction holds of oblique free-stretch clamps (internal: energy into role
         "strip", bending column; forces into f_int, f_abs; this rank's chunk of the joints, the holds on one
         rank) and 3-D end moments (returned: their nodal forces (n_dofs,) at λ = 1, all ranks; their
         tangent −λ ∂f/∂u on one rank) at state U."""
         X = self.scene.model.X
-        if self.joints:
-            k = len(self.groups)
-            lo, hi = self.layout.element_ranges[k]
-            for i in range(lo, hi):
-                j = self.joints[i]
-                x, th = X[j.nodes] + U[j.nodes, :3], U[j.nodes, 3]
-                energy[ROLES.index("strip"), 1] += j.energy(x, th)
-                if order >= 1:
-                    rows, dofs = self._local_dofs(j.nodes)
-                    fj = j.forces(x, th).ravel()[rows]
-                    np.add.at(f_int, dofs, fj)
-                    np.add.at(f_abs, dofs, np.abs(fj))
-                if order >= 2:
-                    self._add_block(j.nodes, complex_jacobian(j.forces, x, th), self.layout.cells[k][i - lo])
-        for i, h in enumerate(self.holds):
-            if self.comm.rank != self._hold_rank[i]:
-                continue
-            x, th = X[h.nodes] + U[h.nodes, :3], U[h.nodes, 3]
-            energy[ROLES.index("strip"), 1] += h.energy(x, th)
+        for t, cells in self._internal_terms():
+            x, th = X[t.nodes] + U[t.nodes, :3], U[t.nodes, 3]
+            energy[ROLES.index("strip"), 1] += t.energy(x, th)
             if order >= 1:
-                rows, dofs = self._local_dofs(h.nodes)
-                fh = h.forces(x, th).ravel()[rows]
-                np.add.at(f_int, dofs, fh)
-                np.add.at(f_abs, dofs, np.abs(fh))
+                rows, dofs = self._local_dofs(t.nodes)
+                ft = t.forces(x, th).ravel()[rows]
+                np.add.at(f_int, dofs, ft)
+                np.add.at(f_abs, dofs, np.abs(ft))
             if order >= 2:
-                self._add_block(h.nodes, complex_jacobian(h.forces, x, th))
+                self._add_block(t.nodes, complex_jacobian(t.forces, x, th), cells)
         f_c = np.zeros(self.n_dofs)
         for i, c in enumerate(self.couples):
             x, th = X[c.nodes] + U[c.nodes, :3], U[c.nodes, 3]
@@ -386,10 +380,7 @@ class Problem:
                 f_int += np.bincount(idx.ravel(), fe.ravel(), self.n_dofs)
                 np.add.at(energy[:, term], g.role[sl], 0.5 * np.einsum("ei,ei->e", de, fe))
         X = self.scene.model.X
-        mine = (list(range(*self.layout.element_ranges[len(self.groups)])) if self.joints else [])
-        terms = [self.joints[i] for i in mine] + [h for i, h in enumerate(self.holds)
-                                                  if self.comm.rank == self._hold_rank[i]]
-        for t in terms:  # rigid joints and direction holds: their Hessian at the reference (role "strip")
+        for t, _ in self._internal_terms():  # rigid joints and direction holds: their Hessian at the reference
             rows, dofs = self._local_dofs(t.nodes)
             K = complex_jacobian(t.forces, X[t.nodes], np.zeros(len(t.nodes)))[np.ix_(rows, rows)]
             ft = K @ u[dofs]
