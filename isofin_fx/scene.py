@@ -25,6 +25,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .couples import EndCouple, end_frame, end_hold
+from .nurbs import nurbs_basis
+
 EFFECTS = {"planar": (0, 1), "torsion-free": (0, 1, 2), "spatial": (0, 1, 2, 3), "cable": (0, 1, 2)}
 _COMP = {"x": 0, "y": 1, "z": 2, "twist": 3, "ux": 0, "uy": 1, "uz": 2}
 
@@ -74,6 +77,9 @@ class Scene:
     prescribed: dict = field(default_factory=dict)  # (node, comp) -> value at λ = 1
     forces: dict = field(default_factory=dict)  # (node, comp) -> dead load at λ = 1
     moments: list = field(default_factory=list)
+    couples: list = field(default_factory=list)  # 3-D dead and follower end moments (couples.EndCouple)
+    point_loads: list = field(default_factory=list)  # (nodes (k,), nodal loads (k, 4)) of load_at
+    holds: list = field(default_factory=list)  # direction penalties of oblique free-stretch clamps (couples.EndHold)
     effects: str = None  # None: inferred by :func:`infer_effects`
 
     def _check_node(self, node):
@@ -103,6 +109,30 @@ class Scene:
         for c, v in zip(comps, vals):
             self.forces[(node, c)] = self.forces.get((node, c), 0.0) + float(v)
 
+    def load_at(self, patch, u, force=(0.0, 0.0, 0.0), torque=0.0):
+        """Dead point load at parameter ``u`` of ``patch`` (anywhere, not only at a node), added to the loads:
+        a force (3,) [force] and a torque [force × length] about the patch's axis there, at λ = 1.
+
+        Its consistent nodal loads are R_j(u) F on the translations and R_j(u) s_j T on the twists of the
+        control points j with R_j(u) ≠ 0 (the work of the point load on the interpolated displacement and
+        twist).  The load sits inside a span where the exact solution has a kink in its third derivative
+        (the shear jump): the spline converges to it at the patch's rate (docs/beams.md: measured), exactly
+        only with a knot there of multiplicity p − 1 (curves.insert_knot before building the model)."""
+        n = len(self.model.patches)
+        if not (isinstance(patch, (int, np.integer)) and 0 <= patch < n):
+            raise ValueError(f"patch {patch!r} does not exist (model has {n} patches)")
+        pt = self.model.patches[patch]
+        c = pt.curve
+        lo, hi = c.knots[0], c.knots[-1]
+        if not (np.isfinite(u) and lo <= u <= hi):
+            raise ValueError(f"load parameter u = {u} lies outside patch {patch}'s parameter range [{lo}, {hi}]")
+        F = _values(force, 3, "point force")
+        T = _values(torque, 1, "point torque")[0]
+        span, R = nurbs_basis(c.knots, c.degree, c.weights, np.array([float(u)]))
+        idx = span[0] - c.degree + np.arange(c.degree + 1)
+        sign = self.model.twist_signs(patch)[idx]
+        self.point_loads.append((pt.nodes[idx].copy(), np.column_stack([np.outer(R[0, 0], F), R[0, 0] * sign * T])))
+
     def _patch_nodes(self, patch, end):
         n = len(self.model.patches)
         if not (isinstance(patch, (int, np.integer)) and 0 <= patch < n):
@@ -111,14 +141,17 @@ class Scene:
             raise ValueError(f"patch end must be 'start' or 'end', got {end!r}")
         return self.model.patches[patch].nodes
 
-    def clamp(self, patch, end="start", free_stretch=False):
+    def clamp(self, patch, end="start", free_stretch=False, hold_factor=1e6):
         """Clamp a patch end: translations of the end node and its neighbour, twist of the end node.
 
         Fixing the neighbour also fixes the end's axial strain to zero (the reference code's clamp): an
         O(h) over-constraint, with an error proportional to the axial strain the exact solution has there
         (docs: README "Accuracy and cost").  ``free_stretch=True`` leaves the neighbour free along the
-        end tangent, which then must be a coordinate axis (else ValueError): position, direction and twist
-        are held, the stretch is free.
+        end tangent: position, direction and twist are held, the stretch is free.  Along a coordinate axis
+        the neighbour's two transverse components are prescribed (exact); for any other tangent the end
+        node is prescribed and the direction is held by a penalty (:class:`~isofin_fx.couples.EndHold`,
+        k = ``hold_factor`` × max(EI, GJ)/ℓ of the end leg; the tilt it lets through is M/k, a fraction
+        ~ ℓ/(hold_factor L) of the end rotations: docs/beams.md, measured).
         """
         nodes = self._patch_nodes(patch, end)
         e, nb = (nodes[0], nodes[1]) if end == "start" else (nodes[-1], nodes[-2])
@@ -128,8 +161,10 @@ class Scene:
             t = self.model.X[nb] - self.model.X[e]
             axis = int(np.argmax(np.abs(t)))
             if np.abs(np.delete(t, axis)).max() > 1e-12 * np.abs(t).max():
-                raise ValueError(f"free_stretch clamp of patch {patch}: the end tangent {t / np.linalg.norm(t)} "
-                                 "is not along a coordinate axis")
+                if not (np.isfinite(hold_factor) and hold_factor > 0):
+                    raise ValueError(f"hold_factor must be finite and > 0, got {hold_factor}")
+                self.holds.append(end_hold(self.model, patch, end, hold_factor))
+                return
             comps.remove(axis)
         self.fix(nb, comps)
 
@@ -138,15 +173,48 @@ class Scene:
         self.fix(node, (0, 1, 2, 3) if twist else (0, 1, 2))
 
     def end_moment(self, patch, M, axis=(0, 0, 1), end="end"):
-        """Moment M about ``axis`` at a patch end (see :class:`EndMoment`)."""
+        """Moment M about ``axis`` at a patch end (see :class:`EndMoment`): a planar couple acting on the end
+        chord's angle about the axis.  The axis must not be (nearly) along the end tangent — there the chord's
+        projection has no angle; a moment with a component about the beam's own axis is a 3-D couple:
+        :meth:`dead_moment` or :meth:`follower_moment`."""
         nodes = self._patch_nodes(patch, end)
         axis = np.asarray(axis, float)
         if axis.shape != (3,) or not np.isfinite(M) or np.linalg.norm(axis) == 0:
             raise ValueError("end moment needs a finite M and a non-zero 3-vector axis")
+        axis = axis / np.linalg.norm(axis)
         e, prev = (nodes[-1], nodes[-2]) if end == "end" else (nodes[0], nodes[1])
+        chord = self.model.X[e] - self.model.X[prev]
+        sin = np.linalg.norm(np.cross(axis, chord)) / np.linalg.norm(chord)
+        if sin < 1e-6:
+            raise ValueError(f"end moment of patch {patch}: its axis {axis.tolist()} is along the end tangent "
+                             f"(sin of the angle between them {sin:.1e}), where the chord angle about the axis is "
+                             "undefined; a torque about the beam's axis needs a 3-D couple: "
+                             "Scene.dead_moment or Scene.follower_moment")
         if end == "start":
             M = -M  # the chord start→next points into the patch: a positive moment turns it the other way
-        self.moments.append(EndMoment(int(e), int(prev), axis / np.linalg.norm(axis), float(M)))
+        self.moments.append(EndMoment(int(e), int(prev), axis, float(M)))
+
+    def _couple(self, patch, moment, end, follower):
+        self._patch_nodes(patch, end)
+        m = np.asarray(moment, float)
+        if m.shape != (3,) or not np.all(np.isfinite(m)):
+            raise ValueError(f"an end moment needs a finite 3-vector, got {np.asarray(moment).tolist()}")
+        fr = end_frame(self.model, patch, end)
+        if follower:  # components in the reference end triad
+            m = np.array([fr.T @ m, fr.A2 @ m, fr.A3 @ m])
+        self.couples.append(EndCouple(fr, m, bool(follower)))
+        return self.couples[-1]
+
+    def dead_moment(self, patch, moment, end="end"):
+        """Dead end moment: the spatial vector ``moment`` (3,) [force × length] at λ = 1, fixed in space,
+        acting on the rotation of the end cross-section (bending and torsional parts; not conservative in
+        3-D, see :mod:`isofin_fx.couples`).  Returns the :class:`~isofin_fx.couples.EndCouple`."""
+        return self._couple(patch, moment, end, follower=False)
+
+    def follower_moment(self, patch, moment, end="end"):
+        """Follower end moment: ``moment`` (3,) is its spatial vector at the reference state (λ = 1); it turns
+        with the end cross-section (fixed components in its director triad).  Returns the EndCouple."""
+        return self._couple(patch, moment, end, follower=True)
 
 
 def split_effects(name):
@@ -173,19 +241,24 @@ def infer_effects(scene):
     z = m.X[:, 2]
     flat = np.ptp(z) <= 1e-12 * scale
     z_loads = any(c in (2, 3) and v != 0 for (_, c), v in scene.forces.items())
+    z_loads = z_loads or any(np.any(v[:, 2:] != 0) for _, v in scene.point_loads)
     z_disp = any(c == 2 and v != 0 for (_, c), v in scene.prescribed.items())
-    moments_z = all(abs(abs(mo.axis[2]) - 1) < 1e-14 for mo in scene.moments)
+    moments_z = all(abs(abs(mo.axis[2]) - 1) < 1e-14 for mo in scene.moments) and all(
+        _along_z(c.reference_moment()) for c in scene.couples)
     if flat and not z_loads and not z_disp and moments_z:
         return "planar", f"geometry, loads and supports lie in the plane z = {np.median(z) + 0.0:.6g}"
     straight = all(_is_straight(p.curve) for p in m.patches if p.role != "strip")
     iso = all(p.section.I2 == p.section.I3 for p in m.patches)
     torques = any(c == 3 and v != 0 for (_, c), v in scene.forces.items()) or \
+        any(np.any(v[:, 3] != 0) for _, v in scene.point_loads) or \
         any(c == 3 and v != 0 for (_, c), v in scene.prescribed.items()) or \
         any(abs(abs(mo.axis[2]) - 1) >= 1e-14 for mo in scene.moments)
-    if straight and iso and not torques:
+    joints = bool(m.joints) or bool(scene.couples)  # rotations of the whole section: the twist DOF is needed
+    if straight and iso and not torques and not joints:
         return "torsion-free", "straight patches with isotropic sections and no applied twist"
     why = [w for w, c in (("curved patches", not straight), ("anisotropic sections", not iso),
-                          ("applied twist or torque", torques)) if c]
+                          ("applied twist or torque", torques),
+                          ("rigid joints or 3-D end moments", joints)) if c]
     plane = _plane_normal(m.X, scale)
     if not flat and plane is not None:
         why.append(f"the geometry is planar with normal {np.round(plane, 6).tolist()}, not along z (the planar "
@@ -203,6 +276,11 @@ def _plane_normal(X, scale):
         return None
     n = vt[-1]
     return n * np.sign(n[np.argmax(np.abs(n))])
+
+
+def _along_z(v):
+    n = np.linalg.norm(v)
+    return n == 0 or abs(abs(v[2]) - n) <= 1e-14 * n
 
 
 def _is_straight(curve, tol=1e-10):
