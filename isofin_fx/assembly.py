@@ -255,6 +255,8 @@ def apply_dirichlet(A: PETSc.Mat, b, dofs_local, values=None, diag: float = 1.0)
     values: prescribed values at dofs_local, one per DOF or one for all (default zero, as for Newton
     increments); they enter b only, so they are unused when b is None.
 
+    On an SBAIJ matrix (which PETSc cannot ``MatZeroRowsColumns`` in parallel) the values must be zero; the
+    rows and columns are then zeroed by a symmetric diagonal scaling and the diagonal set.
     With c the constrained and f the free DOFs, this does (PETSc ``MatZeroRowsColumns``):
         b_f -= A_fc values,   A_cf = 0, A_fc = 0, A_cc = diag * I,   b_c = diag * values,
     so A stays symmetric and the solution has x_c = values.  The sparsity pattern is kept (zeros stay stored).
@@ -273,6 +275,21 @@ def apply_dirichlet(A: PETSc.Mat, b, dofs_local, values=None, diag: float = 1.0)
     dofs, idx = np.unique(dofs, return_index=True)
     dofs = dofs.astype(PETSc.IntType)
     x = None
+    if A.getType().endswith("sbaij"):  # PETSc has no MatZeroRowsColumns for MPISBAIJ: A ← M A M + diag (I − M)
+        if values is not None and np.any(values):
+            raise ValueError("apply_dirichlet on a symmetric-block (SBAIJ) matrix takes zero values only")
+        mask = A.createVecLeft()
+        mask.set(1.0)
+        mask.array[dofs] = 0.0
+        A.diagonalScale(mask, mask)
+        A.getDiagonal(mask)
+        mask.array[dofs] = diag
+        A.setDiagonal(mask)
+        mask.destroy()
+        if b is not None:
+            b.array[dofs] = 0.0
+            b.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        return
     if values is not None and b is not None:
         x = A.createVecRight()
         x.array[dofs] = values[keep][idx]

@@ -435,7 +435,8 @@ class Problem:
         if inertia and not self.symmetric:
             raise ValueError("the scene has non-conservative end moments (Scene.dead_moment / follower_moment): "
                              "no potential energy to minimise and no inertia of its unsymmetric tangent; "
-                             "trace it with solvers.arc_length(..., lam_max=λ_end), which lands on λ_end")
+                             "trace it with solvers.arc_length(..., lam_max=λ_end), which lands on λ_end, or "
+                             "step it by Newton's iteration, solve(..., options=NewtonOptions(stable=False))")
         if not self._factored:
             t0 = time.perf_counter()
             if not self._bc_applied:

@@ -174,12 +174,14 @@ def _corrected_step(problem, g, memory, correct=True):
     """The step p of (K + δS) p = −g (S of :meth:`Problem.shift`) with δ = 0 if K is positive definite, else
     the smallest δ of the sequence δ₀ = max(memory/3, _DELTA_0), 8ⁱδ₀ (100ⁱδ₀ while no shift is known) that
     makes K + δS positive definite: the inertia correction of Wächter & Biegler (2006, §3.1), read from the
-    LDLᵀ factorisation's pivots (``correct=False``: Newton's step, δ = 0 whatever the inertia).  Returns
-    (p, δ, negative pivots of K itself, S, factorisations)."""
+    LDLᵀ factorisation's pivots (``correct=False``: Newton's step, δ = 0 whatever the inertia; −1 negative
+    pivots for an unsymmetric tangent, which has none).  Returns (p, δ, negative pivots of K itself, S,
+    factorisations)."""
     delta, n, neg0 = 0.0, 0, None
     while True:
         S = problem.shift(delta)
-        neg, zero = problem.factorise()
+        inertia = problem.factorise(inertia=correct or problem.symmetric)
+        neg = -1 if inertia is None else inertia[0]  # (−1: an unsymmetric tangent has no inertia)
         n += 1
         neg0 = neg if neg0 is None else neg0
         if neg == 0 or not correct:
