@@ -1,11 +1,17 @@
 # isofin-fx: set-up and the two everyday commands.  `make demo` runs the main job, `make test` the test suite;
 # both run `make setup` first, which is idempotent (a stamp file records a finished set-up).
-VENV   := .venv
-PY     := $(VENV)/bin/python
-STAMP  := $(VENV)/.isofin-setup-done
-OUT    ?= out/network_biaxial
+# `make test-matrix` runs the suite on the dolfinx of other Debian releases, each in a chroot (root only;
+# docs/install.md): MATRIX lists the suites, CHROOTS is where the chroots are kept, MIRROR the Debian mirror
+# (default: the host's).
+VENV    := .venv
+PY      := $(VENV)/bin/python
+STAMP   := $(VENV)/.isofin-setup-done
+OUT     ?= out/network_biaxial
+MATRIX  ?= trixie sid
+CHROOTS ?= /var/cache/isofin-chroots
+MIRROR  ?=
 
-.PHONY: setup demo test bench study clean
+.PHONY: setup demo test test-matrix bench study clean
 setup: $(STAMP)
 
 $(STAMP): pyproject.toml Makefile
@@ -24,6 +30,9 @@ demo: setup
 
 test: setup
 	$(PY) -m pytest -q -x -p no:cacheprovider
+
+test-matrix:
+	CHROOTS='$(CHROOTS)' MIRROR='$(MIRROR)' .ci/matrix $(MATRIX)
 
 study: setup
 	NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1 $(PY) demos/demo_work_precision.py --out out/study

@@ -1,8 +1,9 @@
 """Every dolfinx call of isofin-fx, in one place.
 
-Written against dolfinx 0.5.2 (Debian 12).  The later spellings are noted next to each call, so that moving to
-dolfinx 0.9/0.10 is an edit of this module only.  Everything here takes and returns numpy arrays, PETSc objects
-or opaque dolfinx handles that only this module looks inside.
+Runs on dolfinx 0.5.2 (Debian 12), 0.9 (Debian 13) and 0.11 (Debian sid), the releases tested (docs/install.md).
+Where the API changed, the branch tests :data:`DOLFINX_VERSION` against the release that changed it and says
+so in a comment ("dolfinx 0.9: ...").  Everything here takes and returns numpy arrays, PETSc objects or opaque
+dolfinx handles that only this module looks inside.
 """
 from __future__ import annotations
 
@@ -16,6 +17,15 @@ import dolfinx.la
 import dolfinx.log
 import dolfinx.mesh
 import ufl
+from mpi4py import MPI
+
+#: (major, minor) of the dolfinx in use
+DOLFINX_VERSION = tuple(int(part) for part in dolfinx.__version__.split(".")[:2])
+
+if DOLFINX_VERSION >= (0, 9):
+    import basix.ufl
+if DOLFINX_VERSION >= (0, 10):
+    import dolfinx.la.petsc
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -37,14 +47,16 @@ def sparsity_pattern(comm, imap, bs: int, cell_groups, diagonal_rows: np.ndarray
     cell_groups: list of (n_el, nen) int32 arrays of local node indices; each element couples all its nodes.
     diagonal_rows: (k,) int32 local node indices whose diagonal block is inserted as well (owned nodes, so that
     every owned row has its diagonal even if no element touches it).
-    0.9/0.10: ``sp.finalize()`` instead of ``sp.assemble()``.
     """
     sp = dolfinx.cpp.la.SparsityPattern(comm, [imap, imap], [bs, bs])
     for cells in cell_groups:
         for e in cells:  # once per topology; SparsityPattern.insert takes one element at a time
             sp.insert(e, e)
     sp.insert_diagonal(np.ascontiguousarray(diagonal_rows, dtype=np.int32))
-    sp.assemble()
+    if DOLFINX_VERSION >= (0, 9):  # dolfinx 0.9: assemble() renamed finalize()
+        sp.finalize()
+    else:
+        sp.assemble()
     return sp
 
 
@@ -57,10 +69,9 @@ def create_matrix(comm, sp):
 
 
 def create_vector(imap, bs: int):
-    """Ghosted PETSc vector over the IndexMap with block size bs.
-
-    0.9: same; 0.10: ``dolfinx.la.petsc.create_vector([(imap, bs)])``.
-    """
+    """Ghosted PETSc vector over the IndexMap with block size bs."""
+    if DOLFINX_VERSION >= (0, 10):  # dolfinx 0.10: moved to dolfinx.la.petsc, takes a list of (map, bs)
+        return dolfinx.la.petsc.create_vector([(imap, bs)])
     return dolfinx.la.create_petsc_vector(imap, bs)
 
 
@@ -71,40 +82,47 @@ def polyline_mesh(comm, points: np.ndarray, segments: np.ndarray):
     """Linear interval mesh in 3D; all data on rank 0 (other ranks pass empty arrays).
 
     points: (n, 3) float64, segments: (m, 2) int64 point indices.  Points that no segment uses are dropped.
-    0.9: ``ufl.Mesh(basix.ufl.element("Lagrange", "interval", 1, shape=(3,)))`` and
-    ``create_mesh(comm, cells, x, e)``; 0.10: ``create_mesh(comm, cells, e, x)`` (argument order changed).
+    Junction points may be shared by any number of segments.  Cells are not ghosted.
     """
-    cell = ufl.Cell("interval", geometric_dimension=3)  # not ufl.interval: DG spaces need this cell object
-    domain = ufl.Mesh(ufl.VectorElement("Lagrange", cell, 1))
-    return dolfinx.mesh.create_mesh(comm, np.ascontiguousarray(segments, dtype=np.int64),
-                                    np.ascontiguousarray(points, dtype=np.float64), domain,
-                                    ghost_mode=dolfinx.mesh.GhostMode.none)
+    cells = np.ascontiguousarray(segments, dtype=np.int64)
+    x = np.ascontiguousarray(points, dtype=np.float64)
+    if DOLFINX_VERSION < (0, 9):
+        cell = ufl.Cell("interval", geometric_dimension=3)  # not ufl.interval: DG spaces need this cell object
+        domain = ufl.Mesh(ufl.VectorElement("Lagrange", cell, 1))
+        return dolfinx.mesh.create_mesh(comm, cells, x, domain, ghost_mode=dolfinx.mesh.GhostMode.none)
+    # dolfinx 0.9 (ufl 2024.2): coordinate elements from basix.ufl; no ghost_mode (unghosted by default)
+    domain = ufl.Mesh(basix.ufl.element("Lagrange", "interval", 1, shape=(3,)))
+    if DOLFINX_VERSION < (0, 10):
+        return dolfinx.mesh.create_mesh(comm, cells, x, domain)
+    # dolfinx 0.10: create_mesh(comm, cells, e, x) (order changed); a "facet" (vertex) of an interval mesh
+    # joins at most max_facet_to_cell_links cells (default 2), so pass the largest junction valence
+    valence = int(np.bincount(cells.ravel()).max()) if cells.size else 0
+    return dolfinx.mesh.create_mesh(comm, cells, domain, x,
+                                    max_facet_to_cell_links=max(2, comm.allreduce(valence, op=MPI.MAX)))
 
 
 def point_space(msh, n_components: int):
-    """P1 space, scalar (n_components = 1) or vector-valued with n_components components.
-
-    0.9/0.10: ``fem.functionspace(msh, ("Lagrange", 1))`` / ``("Lagrange", 1, (n,))``.
-    """
+    """P1 space, scalar (n_components = 1) or vector-valued with n_components components."""
+    if DOLFINX_VERSION >= (0, 9):  # dolfinx 0.9: FunctionSpace/VectorFunctionSpace replaced by functionspace
+        return dolfinx.fem.functionspace(msh, ("Lagrange", 1) if n_components == 1 else
+                                         ("Lagrange", 1, (n_components,)))
     if n_components == 1:
         return dolfinx.fem.FunctionSpace(msh, ("Lagrange", 1))
     return dolfinx.fem.VectorFunctionSpace(msh, ("Lagrange", 1), dim=n_components)
 
 
 def cell_space(msh):
-    """DG0 space (one value per cell).  0.9/0.10: ``fem.functionspace(msh, ("DG", 0))``."""
+    """DG0 space (one value per cell)."""
+    if DOLFINX_VERSION >= (0, 9):  # dolfinx 0.9: functionspace
+        return dolfinx.fem.functionspace(msh, ("DG", 0))
     return dolfinx.fem.FunctionSpace(msh, ("DG", 0))
 
 
 def point_dof_inputs(V) -> np.ndarray:
-    """(n_local_dofs,) int64: the input point index (as given to polyline_mesh) of each local node of P1 space V.
-
-    0.9/0.10: geometry/space dofmaps are plain (n_cells, 2) arrays (``msh.geometry.dofmap``,
-    ``V.dofmap.list``), ``msh.geometry.input_global_indices`` unchanged.
-    """
+    """(n_local_dofs,) int64: the input point index (as given to polyline_mesh) of each local node of P1 space V."""
     msh = V.mesh
-    geo = msh.geometry.dofmap.array          # geometry node of each cell vertex
-    dof = V.dofmap.list.array                # P1 node of each cell vertex (same cell-local vertex order)
+    geo = _flat(msh.geometry.dofmap)         # geometry node of each cell vertex
+    dof = _flat(V.dofmap.list)               # P1 node of each cell vertex (same cell-local vertex order)
     n_dofs = V.dofmap.index_map.size_local + V.dofmap.index_map.num_ghosts
     dof_to_geo = np.empty(n_dofs, dtype=np.int64)
     dof_to_geo[dof] = geo
@@ -112,16 +130,23 @@ def point_dof_inputs(V) -> np.ndarray:
 
 
 def cell_dof_inputs(W) -> np.ndarray:
-    """(n_local_cells,) int64: the input segment index of each local dof of the DG0 space W.
-
-    0.9/0.10: ``msh.topology.original_cell_index`` unchanged; ``W.dofmap.list`` is an (n_cells, 1) array.
-    """
+    """(n_local_cells,) int64: the input segment index of each local dof of the DG0 space W."""
     msh = W.mesh
     n_cells = msh.topology.index_map(msh.topology.dim).size_local
-    dofs = W.dofmap.list.array[:n_cells]
+    dofs = _flat(W.dofmap.list)[:n_cells]
+    original = msh.topology.original_cell_index
+    if DOLFINX_VERSION >= (0, 10):  # dolfinx 0.10: one array per cell type (mixed topologies)
+        original = original[0]
     out = np.empty(len(dofs), dtype=np.int64)
-    out[dofs] = np.asarray(msh.topology.original_cell_index, dtype=np.int64)[:n_cells]
+    out[dofs] = np.asarray(original, dtype=np.int64)[:n_cells]
     return out
+
+
+def _flat(dofmap) -> np.ndarray:
+    """The cell-by-cell entries of a dofmap, flat."""
+    if DOLFINX_VERSION >= (0, 9):  # dolfinx 0.9: dofmaps are (n_cells, n) arrays, no longer AdjacencyLists
+        return np.asarray(dofmap).ravel()
+    return dofmap.array
 
 
 def function(V, name: str):

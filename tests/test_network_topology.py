@@ -202,7 +202,7 @@ needs_mat = pytest.mark.skipif(len(MAT_FILES) != 7, reason=f"reference networks 
 
 
 @needs_mat
-@pytest.mark.parametrize("path", MAT_FILES, ids=lambda p: f"{p.parent.name}/{p.name}")
+@pytest.mark.parametrize("path", MAT_FILES, ids=[f"{p.parent.name}/{p.name}" for p in MAT_FILES])
 def test_load_mat(path):
     data = scipy.io.loadmat(str(path))
     seg, junc = data["Segment"], data["Junction"]
