@@ -176,7 +176,7 @@ def xdmf_write_functions(comm, path: str, functions, t: float) -> None:
     ``xi:include`` from the first Uniform Grid of the Domain: valid once merged into a file whose first Grid is
     the mesh the Functions live on (written by :func:`xdmf_write_mesh`).  dolfinx warns that the file has no
     mesh ("Write mesh before function!"); that warning is muted for the call.
-    0.9/0.10: the same calls (the warning is logged by spdlog, at the same level).
+    The XInclude namespace is the W3C's ``http://www.w3.org/2001/XInclude`` on every release.
     """
     level = dolfinx.log.get_log_level()
     dolfinx.log.set_log_level(dolfinx.log.LogLevel.ERROR)
@@ -186,3 +186,13 @@ def xdmf_write_functions(comm, path: str, functions, t: float) -> None:
                 f.write_function(u, float(t))
     finally:
         dolfinx.log.set_log_level(level)
+    if DOLFINX_VERSION >= (0, 9):
+        # dolfinx 0.9 declares xmlns:xi="https://www.w3.org/2001/XInclude", a namespace that XInclude processors
+        # (VTK's and ParaView's XDMF readers) do not know: they then ignore the mesh includes and crash
+        if comm.rank == 0:
+            with open(path, encoding="utf-8") as f:
+                text = f.read()
+            with open(path, "w", encoding="utf-8") as f:
+                f.write(text.replace('xmlns:xi="https://www.w3.org/2001/XInclude"',
+                                     'xmlns:xi="http://www.w3.org/2001/XInclude"', 1))
+        comm.barrier()

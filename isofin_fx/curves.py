@@ -141,7 +141,7 @@ def insert_knot(curve, u, times=1):
         raise ValueError("insert_knot takes a single knot value; use insert_knots for several")
     u = float(_as_points(u)[0])
     if not U[p] < u < U[-p - 1]:
-        raise ValueError(f"knot {u!r} must lie strictly inside the parameter range ({U[p]!r}, {U[-p - 1]!r})")
+        raise ValueError(f"knot {u!r} must lie strictly inside the parameter range ({float(U[p])!r}, {float(U[-p - 1])!r})")
     k = int(find_span(U, p, u)[0])
     s = int(np.count_nonzero(U == u))
     if s + r > p:

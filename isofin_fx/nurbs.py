@@ -81,15 +81,15 @@ def check_knots(knots, degree, n_points=None):
     bad = np.flatnonzero(np.diff(knots) < 0)
     if bad.size:
         i = bad[0] + 1
-        raise ValueError(f"knot vector is not non-decreasing at index {i} ({knots[i - 1]!r} > {knots[i]!r})")
+        raise ValueError(f"knot vector is not non-decreasing at index {i} ({float(knots[i - 1])!r} > {float(knots[i])!r})")
     values, counts = np.unique(knots, return_counts=True)
     for where, value, count in (("first", values[0], counts[0]), ("last", values[-1], counts[-1])):
         if count != p + 1:
-            raise ValueError(f"knot vector is not open: {where} knot {value!r} has multiplicity {count}, "
+            raise ValueError(f"knot vector is not open: {where} knot {float(value)!r} has multiplicity {count}, "
                              f"expected degree + 1 = {p + 1}")
     bad = np.flatnonzero(counts[1:-1] > p)
     if bad.size:
-        raise ValueError(f"interior knot {values[bad[0] + 1]!r} has multiplicity {counts[bad[0] + 1]} "
+        raise ValueError(f"interior knot {float(values[bad[0] + 1])!r} has multiplicity {counts[bad[0] + 1]} "
                          f"> degree {p}")
     return knots
 
@@ -116,7 +116,7 @@ def _span(knots, p, u):
     tol = 4.0 * np.finfo(np.float64).eps * max(abs(lo), abs(hi), hi - lo)
     outside = np.flatnonzero((u < lo - tol) | (u > hi + tol))
     if outside.size:
-        raise ValueError(f"parameter {u[outside[0]]!r} outside the knot range [{lo!r}, {hi!r}]")
+        raise ValueError(f"parameter {float(u[outside[0]])!r} outside the knot range [{float(lo)!r}, {float(hi)!r}]")
     u = np.clip(u, lo, hi)
     # the last knot has multiplicity p + 1, so knots[n - 1] < knots[n] and span n - 1 is non-empty
     return np.minimum(np.searchsorted(knots, u, side="right") - 1, n - 1), u
