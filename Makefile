@@ -14,12 +14,14 @@ MIRROR  ?=
 .PHONY: setup demo test test-matrix bench study clean
 setup: $(STAMP)
 
+# libosmesa6 (offscreen GL without EGL) only where Debian still has it: OSMesa left Mesa in 25.1 (Debian sid)
 $(STAMP): pyproject.toml Makefile
 	@if ! /usr/bin/python3 -c "import dolfinx, numba, scipy, pytest" 2>/dev/null; then \
 	  echo "[setup] installing Debian packages (dolfinx, numba, scipy, pytest, offscreen GL)"; \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
 	    python3-dolfinx-real python3-numba python3-scipy python3-pytest python3-venv \
-	    xvfb libgl1 libosmesa6 libegl1 openmpi-bin > /dev/null; fi
+	    xvfb libgl1 libegl1 openmpi-bin \
+	    $$(apt-cache show libosmesa6 > /dev/null 2>&1 && echo libosmesa6) > /dev/null; fi
 	@test -x $(PY) || /usr/bin/python3 -m venv --system-site-packages $(VENV)
 	@/usr/bin/python3 -c "import numpy; print('numpy==' + numpy.__version__)" > $(VENV)/constraints.txt
 	$(PY) -m pip install -q -c $(VENV)/constraints.txt -e '.[plot,test]'

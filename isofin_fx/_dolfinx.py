@@ -27,6 +27,8 @@ if DOLFINX_VERSION >= (0, 9):
 if DOLFINX_VERSION >= (0, 10):
     import dolfinx.la.petsc
 
+_CONSENSUS_NBX_TAG = 1202   # the tag of dolfinx::MPI::tag::consensus_nbx (dolfinx/common/MPI.h)
+
 
 # --------------------------------------------------------------------------------------------------------------
 # linear algebra
@@ -35,10 +37,14 @@ def index_map(comm, n_owned: int, ghosts: np.ndarray, ghost_owners: np.ndarray):
     """IndexMap of ``n_owned`` owned indices and the given ghosts.
 
     ghosts: (n_ghosts,) int64 global indices of the ghosts, ghost_owners: (n_ghosts,) int32 owning ranks.
-    0.9/0.10: ``dolfinx.common.IndexMap(comm, n_owned, ghosts, ghost_owners)``.
     """
-    return dolfinx.cpp.common.IndexMap(comm, int(n_owned), np.ascontiguousarray(ghosts, dtype=np.int64),
-                                       np.ascontiguousarray(ghost_owners, dtype=np.int32))
+    args = (comm, int(n_owned), np.ascontiguousarray(ghosts, dtype=np.int64),
+            np.ascontiguousarray(ghost_owners, dtype=np.int32))
+    if DOLFINX_VERSION >= (0, 10):
+        # dolfinx 0.10: the binding takes the MPI tag of the ghost-owner exchange, without the C++ default
+        # (dolfinx::MPI::tag::consensus_nbx = 1202)
+        return dolfinx.cpp.common.IndexMap(*args, _CONSENSUS_NBX_TAG)
+    return dolfinx.cpp.common.IndexMap(*args)
 
 
 def sparsity_pattern(comm, imap, bs: int, cell_groups, diagonal_rows: np.ndarray):
@@ -134,11 +140,8 @@ def cell_dof_inputs(W) -> np.ndarray:
     msh = W.mesh
     n_cells = msh.topology.index_map(msh.topology.dim).size_local
     dofs = _flat(W.dofmap.list)[:n_cells]
-    original = msh.topology.original_cell_index
-    if DOLFINX_VERSION >= (0, 10):  # dolfinx 0.10: one array per cell type (mixed topologies)
-        original = original[0]
     out = np.empty(len(dofs), dtype=np.int64)
-    out[dofs] = np.asarray(original, dtype=np.int64)[:n_cells]
+    out[dofs] = np.asarray(msh.topology.original_cell_index, dtype=np.int64)[:n_cells]
     return out
 
 
