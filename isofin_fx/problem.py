@@ -419,6 +419,7 @@ class Problem:
         the constrained DOFs; a null space there is a free mode, which would make the tangent singular.
         Returns a list of strings such as ``"piece 0 (nodes 0-23): rotation about z"`` (empty: supported).
         """
+        import scipy.linalg
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import connected_components
 
@@ -462,7 +463,10 @@ class Problem:
                 sv = np.r_[sv, np.zeros(basis.shape[1] - len(sv))]
                 null = vt[sv <= 1e-10]
             coeff = np.linalg.lstsq(Mf, basis @ null.T, rcond=None)[0].T  # in terms of the named modes
-            free = sorted({int(np.argmax(np.abs(v))) for v in coeff})
+            # the named modes that span the null space, whichever basis of it the SVD returned (which differs
+            # between LAPACK builds): pivoted QR takes len(null) independent ones, the largest first
+            free = sorted(int(i) for i in scipy.linalg.qr(coeff, mode="r", pivoting=True)[1][:len(coeff)]) \
+                if len(coeff) else []
             if free:
                 out.append(f"piece {k} (nodes {nodes.min()}-{nodes.max()}, {len(nodes)} nodes): "
                            + ", ".join(names[i] for i in free))
