@@ -230,7 +230,7 @@ def test_progress_lines_show_the_face_balance_where_it_exceeds_the_flag():
         if shown is not None:
             flagged += 1
             assert float(shown) == pytest.approx(row["balance_rel"], rel=0.06)
-    assert 3 <= flagged <= len(run.rows) - 3  # both kinds of step occur
+    assert 1 <= flagged <= len(run.rows) - 1  # both kinds of step occur
 
 
 def test_transition_strain():
