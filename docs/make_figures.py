@@ -9,7 +9,7 @@ p = 3, h = 0.05, r = 1e-3, E = 1e6, ν = 0.2, exact junction arcs and bending st
 ``--max-strain`` (30 %) in ``--steps`` (15) increments with the default network settings
 (``NewtonOptions.for_networks()``).  These are small networks chosen to be cheap, not the paper's: their
 curves show the kind of response (bending-dominated start, membrane-dominated stiffening), not its numbers.
-``summary.json`` in ``--out`` holds the curves.
+``--summary`` (``out/figures/summary.json``) holds the curves of every run.
 """
 import argparse
 import json
@@ -28,6 +28,7 @@ parser.add_argument("--out", default=str(Path(__file__).resolve().parent), help=
 parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="generator seeds")
 parser.add_argument("--max-strain", type=float, default=0.3)
 parser.add_argument("--steps", type=int, default=15)
+parser.add_argument("--summary", default="out/figures/summary.json", help="where the curves are written (JSON)")
 args = parser.parse_args()
 out = Path(args.out)
 out.mkdir(parents=True, exist_ok=True)
@@ -53,22 +54,28 @@ for k, seed in enumerate(args.seeds):
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-strain = 100 * np.array(curves[args.seeds[0]]["strain"])
-ok = strain > 0
+# The runs take different steps (cut-backs), so each curve is interpolated onto the nominal increments
+# (stresses in log scale).
+strain = np.linspace(0.0, 100 * args.max_strain, args.steps + 1)[1:]
 
 
-def _band(ax, key, label):
-    ys = np.array([curves[s][key] for s in args.seeds])[:, ok]
-    mean = ys.mean(axis=0)
-    ax.plot(strain[ok], mean, marker="o", markersize=3, label=f"{label}, mean")
-    ax.fill_between(strain[ok], ys.min(axis=0), ys.max(axis=0), alpha=0.25, label=f"{label}, range")
+def _band(ax, key, label, log=False):
+    ys = []
+    for s in args.seeds:
+        x = 100 * np.array(curves[s]["strain"][1:])
+        y = np.array(curves[s][key][1:])
+        ys.append(np.exp(np.interp(strain, x, np.log(y))) if log else np.interp(strain, x, y))
+    ys = np.array(ys)
+    mean = np.exp(np.log(ys).mean(axis=0)) if log else ys.mean(axis=0)
+    ax.plot(strain, mean, marker="o", markersize=3, label=f"{label}, {'geometric ' if log else ''}mean")
+    ax.fill_between(strain, ys.min(axis=0), ys.max(axis=0), alpha=0.25, label=f"{label}, range")
 
 
 fig = Figure(figsize=(6.4, 4.6), dpi=120)
 FigureCanvasAgg(fig)
 ax = fig.add_subplot()
-_band(ax, "sigma_x1_x_over_E", "σ_xx/E")
-_band(ax, "sigma_y1_y_over_E", "σ_yy/E")
+_band(ax, "sigma_x1_x_over_E", "σ_xx/E", log=True)
+_band(ax, "sigma_y1_y_over_E", "σ_yy/E", log=True)
 ax.set_yscale("log")
 ax.set_xlabel("strain [%]")
 ax.set_ylabel("σ/E")
@@ -92,7 +99,8 @@ ax.legend(fontsize=8)
 fig.tight_layout()
 fig.savefig(str(out / "energy_fractions.png"))
 
-with open(out / "summary.json", "w") as f:
+Path(args.summary).parent.mkdir(parents=True, exist_ok=True)
+with open(args.summary, "w") as f:
     json.dump({"seeds": args.seeds, "max_strain": args.max_strain, "steps": args.steps, "curves": curves}, f)
 print("wrote", ", ".join(str(out / n) for n in ("network_reference.png", "network_deformed.png",
                                                  "stress_strain.png", "energy_fractions.png")))
