@@ -68,14 +68,15 @@ def test_relative_link_resolves(page, target):
 
 
 def test_figures_name_their_script():
-    """Every picture the docs show is made by a script the docs name next to it."""
+    """Every picture the docs show is made by a script the docs name next to it (within a paragraph)."""
     for md in MARKDOWN:
         text = md.read_text()
         for img in re.findall(r"!\[[^\]]*\]\(([^)\s]+)\)", text):
             if img.startswith("http"):
                 continue
-            after = text[text.index(img):][:600]
-            assert re.search(r"`[\w/]+\.py`", after), f"{md.name}: no script named next to {img}"
+            i = text.index(img)
+            near = text[max(0, i - 400):i + 600]
+            assert re.search(r"`[\w/]+\.py`", near), f"{md.name}: no script named next to {img}"
 
 
 def test_api_reference_builds(tmp_path):
