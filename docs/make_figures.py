@@ -3,6 +3,7 @@
     .venv/bin/python docs/make_figures.py            # writes docs/network_reference.png, docs/network_deformed.png,
                                                      # docs/stress_strain.png, docs/energy_fractions.png
     .venv/bin/python docs/make_figures.py --out DIR  # somewhere else
+    .venv/bin/python docs/make_figures.py --replot   # only redraw the curves from out/figures/summary.json
 
 Set-up: three 15-seed Voronoi networks (``voronoi_network(15, seed)``, seeds 1–3, z̄ = 3.4), straight fibres,
 p = 3, h = 0.05, r = 1e-3, E = 1e6, ν = 0.2, exact junction arcs and bending strips, biaxial extension (BIAX) to
@@ -29,12 +30,18 @@ parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="gen
 parser.add_argument("--max-strain", type=float, default=0.3)
 parser.add_argument("--steps", type=int, default=15)
 parser.add_argument("--summary", default="out/figures/summary.json", help="where the curves are written (JSON)")
+parser.add_argument("--replot", action="store_true", help="only redraw the curves from --summary (no runs)")
 args = parser.parse_args()
 out = Path(args.out)
 out.mkdir(parents=True, exist_ok=True)
 
 curves = {}
-for k, seed in enumerate(args.seeds):
+if args.replot:
+    with open(args.summary) as f:
+        saved = json.load(f)
+    args.seeds, args.max_strain, args.steps = saved["seeds"], saved["max_strain"], saved["steps"]
+    curves = {int(s): c for s, c in saved["curves"].items()}
+for k, seed in enumerate([] if args.replot else args.seeds):
     nm = build_model(voronoi_network(15, seed), radius=1e-3, E=1e6, nu=0.2, degree=3, h=0.05)
     run = run_box_test(nm, "BIAX", args.max_strain, args.steps, out_dir=None, name=f"seed{seed}")
     assert run.error is None, run.error
@@ -51,6 +58,11 @@ for k, seed in enumerate(args.seeds):
                       window_size=(900, 700))
     run.problem.close()
 
+if not args.replot:
+    Path(args.summary).parent.mkdir(parents=True, exist_ok=True)
+    with open(args.summary, "w") as f:
+        json.dump({"seeds": args.seeds, "max_strain": args.max_strain, "steps": args.steps, "curves": curves}, f)
+
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
@@ -64,11 +76,17 @@ def _band(ax, key, label, log=False):
     for s in args.seeds:
         x = 100 * np.array(curves[s]["strain"][1:])
         y = np.array(curves[s][key][1:])
-        ys.append(np.exp(np.interp(strain, x, np.log(y))) if log else np.interp(strain, x, y))
+        if log:  # a face can be pushed (σ < 0) at the first steps, before the network is taut: not drawn
+            with np.errstate(invalid="ignore", divide="ignore"):
+                ys.append(np.exp(np.interp(strain, x, np.where(y > 0, np.log(np.abs(y)), -np.inf))))
+        else:
+            ys.append(np.interp(strain, x, y))
     ys = np.array(ys)
+    if log:
+        ys[~np.isfinite(ys) | (ys <= 0)] = np.nan
     mean = np.exp(np.log(ys).mean(axis=0)) if log else ys.mean(axis=0)
     ax.plot(strain, mean, marker="o", markersize=3, label=f"{label}, {'geometric ' if log else ''}mean")
-    ax.fill_between(strain, ys.min(axis=0), ys.max(axis=0), alpha=0.25, label=f"{label}, range")
+    ax.fill_between(strain, np.min(ys, axis=0), np.max(ys, axis=0), alpha=0.25, label=f"{label}, range")
 
 
 fig = Figure(figsize=(6.4, 4.6), dpi=120)
@@ -99,8 +117,5 @@ ax.legend(fontsize=8)
 fig.tight_layout()
 fig.savefig(str(out / "energy_fractions.png"))
 
-Path(args.summary).parent.mkdir(parents=True, exist_ok=True)
-with open(args.summary, "w") as f:
-    json.dump({"seeds": args.seeds, "max_strain": args.max_strain, "steps": args.steps, "curves": curves}, f)
 print("wrote", ", ".join(str(out / n) for n in ("network_reference.png", "network_deformed.png",
                                                  "stress_strain.png", "energy_fractions.png")))
