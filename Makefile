@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.isofin-setup-done
 OUT    ?= out/network_biaxial
 
-.PHONY: setup demo test bench study docs clean
+.PHONY: setup demo test bench study clean
 setup: $(STAMP)
 
 $(STAMP): pyproject.toml Makefile
@@ -32,6 +32,7 @@ bench: setup
 	$(PY) -m pytest -q tests/benchmarks --benchmark-enable --benchmark-json=out/benchmarks.json -o addopts=""
 
 # API reference from the docstrings (pdoc, offline HTML) into out/docs/api; the user guide is docs/*.md.
+.PHONY: docs
 docs: setup
 	$(PY) -m pip install -q -c $(VENV)/constraints.txt -e '.[docs]'
 	$(PY) -m pdoc --docformat numpy -o out/docs/api isofin_fx
