@@ -42,5 +42,12 @@ study: setup
 bench: setup
 	$(PY) -m pytest -q tests/benchmarks --benchmark-enable --benchmark-json=out/benchmarks.json -o addopts=""
 
+# API reference from the docstrings (pdoc, offline HTML) into out/docs/api; the user guide is docs/*.md.
+.PHONY: docs
+docs: setup
+	$(PY) -m pip install -q -c $(VENV)/constraints.txt -e '.[docs]'
+	$(PY) -m pdoc --docformat numpy -o out/docs/api isofin_fx
+	@echo "API reference: out/docs/api/index.html; user guide: docs/index.md"
+
 clean:
 	rm -rf $(VENV) out
