@@ -24,7 +24,7 @@ $(STAMP): pyproject.toml Makefile
 	    $$(apt-cache show libosmesa6 > /dev/null 2>&1 && echo libosmesa6) > /dev/null; fi
 	@test -x $(PY) || /usr/bin/python3 -m venv --system-site-packages $(VENV)
 	@/usr/bin/python3 -c "import numpy; print('numpy==' + numpy.__version__)" > $(VENV)/constraints.txt
-	$(PY) -m pip install -q -c $(VENV)/constraints.txt -e '.[plot,test]'
+	$(PY) -m pip install -q -c $(VENV)/constraints.txt -e '.[plot,test,docs]'
 	@touch $(STAMP)
 
 demo: setup
@@ -45,7 +45,6 @@ bench: setup
 # API reference from the docstrings (pdoc, offline HTML) into out/docs/api; the user guide is docs/*.md.
 .PHONY: docs
 docs: setup
-	$(PY) -m pip install -q -c $(VENV)/constraints.txt -e '.[docs]'
 	$(PY) -m pdoc --docformat numpy -o out/docs/api isofin_fx
 	@echo "API reference: out/docs/api/index.html; user guide: docs/index.md"
 
