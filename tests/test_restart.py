@@ -282,16 +282,15 @@ def _stopped_box_run(tmp_path, nm, k, **kw):
 
 
 def test_box_run_restarted_from_its_checkpoint_repeats_the_run(tmp_path):
-    """A generated network (10 seeds, generator seed 3) under BIAX to 10 % in 8 steps, with the exact tangent
-    (the mixed-point tangent is rebuilt from the last state on a restart, so it agrees only to the Newton
-    tolerance): restarted from its checkpoint after step 4 on a fresh model and Problem, the run repeats the
+    """A generated network (10 seeds, generator seed 3) under BIAX to 10 % in 8 steps with the network
+    settings: restarted from its checkpoint after step 4 on a fresh model and Problem, the run repeats the
     uninterrupted one — state of the last step to 1e-10 of max|U| (the restart tolerance), the stresses of every
     step to 1e-10 relative — and its CSV and XDMF hold all steps again (the replayed ones equal to the
     original rows to round-off); the progress lines of the replayed steps say so."""
     def model():
         return build_model(voronoi_network(10, 3), radius=1e-3, degree=3, h=0.1)
 
-    opt = NewtonOptions.for_networks(tangent="exact")
+    opt = NewtonOptions.for_networks()
     full = _stopped_box_run(tmp_path, model(), 4, options=opt)
     lines = StringIO()
     again = run_box_test(model(), "BIAX", 0.1, 8, tmp_path / "stopped", name="net", options=opt, restart=True,
