@@ -160,6 +160,47 @@ def plot_curves(x, ys, filename, xlabel, ylabel, logy=False, title=None):
     return filename
 
 
+def plot_bands(panels, filename, ncols=2, title=None):
+    """Panels of mean curves with shaded ranges (e.g. paper Fig. 9B–C: mean and range over networks).
+
+    panels : list of dicts, one per panel, with ``title``, ``xlabel``, ``ylabel``, optional ``logy`` (bool)
+        and ``curves`` = {label: (x (k,), mean (k,), lo (k,), hi (k,))}: the mean is drawn as a line, the
+        band lo–hi shaded in its colour.  Returns filename.
+    """
+    if not panels:
+        raise ValueError("panels: nothing to plot")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    path = _output_path(filename, {".png", ".pdf", ".svg"})
+    nrows = -(-len(panels) // ncols)
+    fig = Figure(figsize=(5.0 * ncols, 3.8 * nrows), dpi=150)
+    FigureCanvasAgg(fig)
+    for k, panel in enumerate(panels):
+        ax = fig.add_subplot(nrows, ncols, k + 1)
+        if not panel.get("curves"):
+            raise ValueError(f"panel {k}: no curves")
+        for label, curve in panel["curves"].items():
+            x, mean, lo, hi = (np.asarray(c, dtype=np.float64) for c in curve)
+            if x.ndim != 1 or not (x.shape == mean.shape == lo.shape == hi.shape):
+                raise ValueError(f"panel {k}, curve {label!r}: x, mean, lo, hi must be 1D of equal length, got "
+                                 f"{x.shape}, {mean.shape}, {lo.shape}, {hi.shape}")
+            line, = ax.plot(x, mean, label=str(label))
+            ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.25, linewidth=0)
+        if panel.get("logy"):
+            ax.set_yscale("log")
+        ax.set_xlabel(panel.get("xlabel", ""))
+        ax.set_ylabel(panel.get("ylabel", ""))
+        ax.set_title(panel.get("title", ""))
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(str(path))
+    return filename
+
+
 if __name__ == "__main__":   # the fresh interpreter of _render_in_subprocess
     _data = np.load(sys.argv[1])
     _render_tubes(_data["points"], _data["segments"], _data["scalars"] if "scalars" in _data else None,
