@@ -22,9 +22,11 @@ E = 1e6, ν = 0.2, circular section r = 1e-3 (``--radius``; the reference code's
 with its curves).  Fibres: degree p = 5, element size h = 0.025; junction trim δ = 0.01 L_min; arcs
 ``--arc-factor`` × (E, G) (100), two bending strips per arc, 100 E.  Undulated fibres
 (``junctions.Undulation``, seed 1): a sinusoid in each fibre's random local frame (n2, n3 ⊥ chord) with wave
-numbers by fibre length from (0.5, 1, 1.5, 2) and amplitude 0.025 (``--amplitude``), **absolute** by default
-(``--undulation relative``: 0.025 × the trimmed chord, the reference code's reading).  The absolute reading
-is the one of the paper's appendix (ℓ*/ℓ_b ≈ 40) and the one that reproduces its softening (docs/fig9.md).
+numbers by fibre length from (0.5, 1, 1.5, 2) and amplitude 0.025 (``--amplitude``) **relative** to each
+fibre's trimmed chord by default (the reference code's reading; ``--undulation absolute``: 0.025 box units,
+the reading of the paper's appendix, ℓ*/ℓ_b ≈ 40).  The relative reading is the one whose softening is of
+the paper's size (σ_x −14 %, σ_y −18 %); an absolute 0.025 on fibres of mean length 0.15 adds ~25 % slack and
+makes the network several times softer (measured in docs/fig9.md).
 
 Boundary conditions (``isofin_fx.boxload``, mode BIAX)
 ------------------------------------------------------
@@ -74,7 +76,7 @@ parser.add_argument("--steps", type=int, default=100, help="load increments")
 parser.add_argument("--max-strain", type=float, default=0.5)
 parser.add_argument("--radius", type=float, default=1e-3, help="fibre radius")
 parser.add_argument("--amplitude", type=float, default=0.025, help="undulation amplitude")
-parser.add_argument("--undulation", default="absolute", choices=["absolute", "relative"],
+parser.add_argument("--undulation", default="relative", choices=["absolute", "relative"],
                     help="amplitude in box units, or relative to each fibre's trimmed chord")
 parser.add_argument("--arc-factor", type=float, default=100.0, help="junction arc stiffness / fibre stiffness")
 parser.add_argument("--xdmf-every", type=int, default=1, help="write every k-th step to XDMF")

@@ -95,7 +95,7 @@ def test_length_scales_analytic():
 
 def test_network_length_scales():
     """On a 12-seed network at r = 1e-3: the mean fibre length is the network's (1e-14) and L̄/ℓ_b its
-    ratio to 5e-4; an absolute amplitude 0.025 gives C̄ = 0.025 and ℓ*/ℓ_b = √1251; a relative one gives
+    ratio to 5e-4; an absolute amplitude 0.025 gives C̄ = 0.025 (1e-14) and ℓ*/ℓ_b = √1251; a relative one gives
     C̄ = 0.025 × the mean trimmed chord, computed independently as L − δ × (number of ends at junctions)
     (1e-12), and E_eff/E = 1/(1 + 2C̄²/r²)."""
     net = voronoi_network(12, 1)
@@ -105,7 +105,7 @@ def test_network_length_scales():
     assert straight["mean_over_bending_length"] == pytest.approx(L.mean() / 5e-4, rel=1e-14)
     assert "mean_amplitude" not in straight
     absolute = network_length_scales(build_model(net, radius=1e-3, undulation=Undulation(0.025, relative=False)))
-    assert absolute["mean_amplitude"] == 0.025
+    assert absolute["mean_amplitude"] == pytest.approx(0.025, rel=1e-14)
     assert absolute["effective_over_bending_length"] == pytest.approx(math.sqrt(1251), rel=1e-12)
     nm = build_model(net, radius=1e-3, undulation=Undulation(0.025, relative=True))
     relative = network_length_scales(nm)
