@@ -26,7 +26,7 @@ Measured curve (``--curve``, optional; none ships with the package): a CSV file 
 Written (in ``--out``): ``pure_shear.csv`` (a row per converged step, written as it goes), ``pure_shear.xdmf``,
 ``pure_shear_summary.json``, ``network.png`` and ``deformed.png`` (the network before and at the last step),
 ``stress_strain.png`` (σ/E, or with ``--curve`` the fitted model σ = E σ/E beside the measurement, in Pa)
-and ``summary.json`` (σ/E at 5, 10, 15 %, the fit).
+and ``summary.json`` (σ_zz/E at 2, 5, 10 % and at the last step, the fit).
 
 Run it with ``python demos/demo_fibrin_pure_shear.py --out out/pure_shear [--curve measured.csv]``.
 """
@@ -71,7 +71,8 @@ render_fibres(smp.points + disp, smp.segments, np.linalg.norm(disp, axis=1), out
               title=f"pure shear, strain {100 * strain[-1]:.1f} %", scalar_label="|u|")
 
 summary = dict(network=args.network, fibres=net.n_fibres, radius=r, phi=args.phi,
-               final_strain=run.summary["final_strain"], sigma_z_over_E=run.summary["sigma_z1_z_over_E"],
+               final_strain=run.summary["final_strain"], final_sigma_z_over_E=float(s_over_E[-1]),
+               sigma_z_over_E={k: v for k, v in run.summary["sigma_z1_z_over_E"].items() if v is not None},
                wall_time=run.summary["wall_time"], error=run.summary["error"])
 if measured is None:
     plot_curves(100 * strain, {"σ_zz/E (z = 1)": s_over_E}, out / "stress_strain.png", "strain [%]", "σ/E",
@@ -85,4 +86,5 @@ else:
                               f"model, E = {fit.E:.3g} Pa": (100 * strain, fit.E * s_over_E)},
                 out / "stress_strain.png", "strain [%]", "σ [Pa]", title=f"pure shear: 1 − NMSE = {fit.fit:.3f}")
 write_json(out / "summary.json", summary)
-print(f"σ_zz/E at 5 / 10 / 15 %: {summary['sigma_z_over_E']}; written to {out}")
+print(f"σ_zz/E: {summary['sigma_z_over_E']}, {summary['final_sigma_z_over_E']:.3e} at "
+      f"{100 * summary['final_strain']:.1f} %; written to {out}")
