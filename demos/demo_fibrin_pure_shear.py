@@ -53,7 +53,10 @@ parser.add_argument("--max-strain", type=float, default=0.15)
 parser.add_argument("--steps", type=int, default=30, help="load increments")
 parser.add_argument("--curve", help="measured curve: CSV of strain, stress [Pa] (see the docstring)")
 args = parser.parse_args()
-measured = read_curve(args.curve) if args.curve else None  # bad files fail before the run
+try:  # a bad curve file fails before the run
+    measured = read_curve(args.curve) if args.curve else None
+except (FileNotFoundError, ValueError) as err:
+    parser.error(str(err))
 
 out = Path(args.out)
 net = load(args.network)
