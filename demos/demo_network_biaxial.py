@@ -46,7 +46,9 @@ appendix length scales ``lengths.network_length_scales``, times; the same for th
 values beside them).
 
 Run it with ``python demos/demo_network_biaxial.py --out out/network_biaxial`` (``make demo``);
-``--steps 10 --max-strain 0.05`` for a quick look.
+``--steps 10 --max-strain 0.05`` for a quick look.  ``--restart`` continues every run from its checkpoint in
+``--out`` (an interrupted run; a finished one is replayed, which only re-evaluates its steps); runs without
+one start afresh.
 """
 import argparse
 import time
@@ -80,6 +82,8 @@ parser.add_argument("--undulation", default="relative", choices=["absolute", "re
                     help="amplitude in box units, or relative to each fibre's trimmed chord")
 parser.add_argument("--arc-factor", type=float, default=100.0, help="junction arc stiffness / fibre stiffness")
 parser.add_argument("--xdmf-every", type=int, default=1, help="write every k-th step to XDMF")
+parser.add_argument("--restart", action="store_true",
+                    help="continue (or replay, if finished) each run from its checkpoint in --out")
 args = parser.parse_args()
 
 paths = []
@@ -112,7 +116,8 @@ for path in paths:
         print(f"\n=== {path.stem} {kind}: {nm.counts['n_fibres']} fibres, {nm.counts['arcs']} arcs, "
               f"{nm.counts['strips']} strips", flush=True)
         run = run_box_test(nm, "BIAX", args.max_strain, args.steps, out / path.stem / kind, name="biaxial",
-                           options=NewtonOptions.for_networks(), xdmf_every=args.xdmf_every)
+                           options=NewtonOptions.for_networks(), xdmf_every=args.xdmf_every,
+                           restart=args.restart and (out / path.stem / kind / "biaxial.checkpoint" / "run.json").exists())
         s = run.summary
         strain = run.column("strain")
         # on the common strain grid (NaN beyond the last converged step)
