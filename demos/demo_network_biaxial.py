@@ -32,7 +32,8 @@ Boundary conditions (``isofin_fx.boxload``, mode BIAX)
 ------------------------------------------------------
 Control points on x = 0 and y = 0 fixed; those on x = 1 move by (ε, 0, 0), those on y = 1 by (0, ε, 0)
 (grips: no transverse motion, no twist); z faces free.  ε goes to ``--max-strain`` (0.5) in ``--steps`` (100)
-load increments, Newton with ``NewtonOptions.for_networks()``.
+load increments, each ending at a stable equilibrium, the minimum of the total potential energy
+(``solvers.minimise`` with ``NewtonOptions.for_networks()``, docs/solver.md), with halving cut-backs.
 
 Written (in ``--out``)
 ----------------------

@@ -95,6 +95,7 @@ class Model:
     X: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     directions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     patches: list = field(default_factory=list)
+    joints: list = field(default_factory=list)  # rigid joints (couples.RigidJoint), not patches
 
     @property
     def n_nodes(self):
@@ -141,8 +142,13 @@ class Model:
         self.patches.append(Patch(curve, nodes, section, material, role, tuple(terms), factor, fibre, dirs))
         return nodes
 
-    def add_strip(self, nodes3, section, material, factor=100.0):
-        """Bending strip over three existing nodes (C, A, M): one degree-2 element, bending term only."""
+    def add_strip(self, nodes3, section, material, factor=1e4):
+        """Bending strip over three existing nodes (C, A, M): one degree-2 element, bending term only.
+
+        ``factor`` multiplies E.  The strip's compliance is an error ∝ 1/factor (a kink M/k_strip): measured
+        on the two-patch roll-up, tip error 3.3e-4 L at 100, 3.4e-6 L at 1e4 (below the single patch's
+        discretisation error 5.9e-6), same Newton cost, condition number ∝ factor (1.4e11 at 1e4); the
+        default 1e4 follows (docs/beams.md).  Network junctions pass their own factor (100, the paper's)."""
         nodes3 = np.asarray(nodes3, dtype=np.int64)
         if nodes3.shape != (3,) or nodes3.min() < 0 or nodes3.max() >= self.n_nodes:
             raise ValueError(f"a strip needs 3 existing node ids, got {nodes3.tolist()}")
@@ -155,15 +161,48 @@ class Model:
                                   tangents=d))
         return len(self.patches) - 1
 
-    def join(self, first, second, factor=100.0):
+    def join(self, first, second, factor=1e4):
         """Bending strip across the joint of patch ``first`` (its end) and patch ``second`` (its start).
 
-        The patches must share the joint node (pass ``shared={0: end_node}`` when adding ``second``).
+        The patches must share the joint node (pass ``shared={0: end_node}`` when adding ``second``).  The
+        strip is a patch (it takes the next patch number).  At a kink in 3-D the shared node's one twist θ
+        is a rotation about one member's axis only, so out of the plane of the kink this is not a rigid
+        joint (docs/beams.md, measured): use :meth:`rigid_joint` there.
         """
         a, b = self.patches[first], self.patches[second]
         if a.nodes[-1] != b.nodes[0]:
-            raise ValueError(f"patches {first} and {second} do not share a joint node")
+            raise ValueError(f"patches {first} and {second} do not share a joint node (end node {a.nodes[-1]} of "
+                             f"patch {first}, start node {b.nodes[0]} of patch {second}); note that strips are "
+                             "patches too (each add_strip/join appends one, shifting later patch numbers); "
+                             "Model.rigid_joint joins members without adding a patch")
         return self.add_strip([a.nodes[-2], a.nodes[-1], b.nodes[1]], a.section, a.material, factor)
+
+
+    def rigid_joint(self, first, second, first_end="end", second_end="start", factor=1e4):
+        """Rigid joint of the ``first_end`` of patch ``first`` and the ``second_end`` of patch ``second`` at
+        any angle in 3-D; returns its index in ``joints``.
+
+        The two ends must have their own nodes at the same point (add the second patch without sharing the
+        joint node): a shared node has one twist θ, a rotation about one member's axis only, so at a kink it
+        couples the twist of one member to the twist of the other instead of to its bending.  The joint is a
+        penalty on the relative rotation of the two end sections and on the gap between the end nodes
+        (:class:`~isofin_fx.couples.RigidJoint`): stiffnesses ``factor`` × the stiffer end leg's
+        max(EI, GJ)/ℓ and EA/ℓ.  It adds no patch (patch numbers stay those of the members) and stores no
+        energy in any rigid motion; the relative rotation it lets through is M/(2 k_rot), a fraction
+        ~ ℓ/(2 factor L) of a member's end rotation (docs/beams.md: measured).
+        """
+        from .couples import rigid_joint
+
+        n = len(self.patches)
+        for p, e in ((first, first_end), (second, second_end)):
+            if not (isinstance(p, (int, np.integer)) and 0 <= p < n):
+                raise ValueError(f"patch {p!r} does not exist (model has {n} patches)")
+            if e not in ("start", "end"):
+                raise ValueError(f"patch end must be 'start' or 'end', got {e!r}")
+        if not (np.isfinite(factor) and factor > 0):
+            raise ValueError(f"rigid joint factor must be finite and > 0, got {factor}")
+        self.joints.append(rigid_joint(self, (int(first), first_end), (int(second), second_end), float(factor)))
+        return len(self.joints) - 1
 
 
 def _control_point_tangents(curve):

@@ -13,6 +13,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from . import assembly
+from .couples import complex_jacobian
 from .kernels import LIN, NO_LIN, element_kernel, rebase_frames
 from .model import ROLES, element_groups
 from .scene import EFFECTS, infer_effects, split_effects
@@ -57,25 +58,35 @@ class Problem:
         model = scene.model
         self.n_nodes = model.n_nodes
         self.length_scale = float(max(np.ptp(model.X, axis=0).max(), np.finfo(float).tiny))
+        self._check_rotation_terms()
+        # working copies: their frames are rebased with the kernel's (update_frames), the scene's stay
+        self.couples = [c.copy() for c in scene.couples]
+        self.joints = [j.copy() for j in model.joints]
+        self.holds = [h.copy() for h in scene.holds]
         self.groups = element_groups(model, n_gauss)
         for g in self.groups:
             if self.dof_set in ("planar", "torsion-free"):
                 g.coef[:, 3] = 0.0
             if self.dof_set == "cable":
                 g.coef[:, 1:] = 0.0
-        self.layout = assembly.create_layout(comm, self.n_nodes, self.bs, [g.cells for g in self.groups])
-        self.A = assembly.create_matrix(self.layout, symmetric=True)
+        self.layout = assembly.create_layout(comm, self.n_nodes, self.bs, self._cell_groups())
+        # non-conservative end moments (3-D dead and follower couples) have an unsymmetric load stiffness:
+        # BAIJ and LU for them, SBAIJ and LDLᵀ (with its inertia) otherwise
+        self.symmetric = not self.couples
+        self.A = assembly.create_matrix(self.layout, symmetric=self.symmetric)
         self.b = assembly.create_vector(self.layout)
         self.x = self.b.duplicate()
         self._diagonal = self.A.createVecLeft()  # work Vec of shift()
-        self.ksp = _direct_solver(comm, self.A, prefix)
+        self.ksp = _direct_solver(comm, self.A, prefix, self.symmetric)
         self._petsc = (self.ksp, self.A, self.b, self.x, self._diagonal)
         self._finalizer = weakref.finalize(self, _destroy, self._petsc) if comm.size == 1 else None
         if self._finalizer is not None:
             self._finalizer.atexit = False
         self.closed = False
         self._setup_constraints()
-        self._moment_rank = self._moment_ranks()
+        self._moment_rank = self._block_ranks([(mo.prev, mo.end) for mo in scene.moments])
+        self._couple_rank = self._block_ranks([c.nodes for c in self.couples])
+        self._hold_rank = self._block_ranks([h.nodes for h in self.holds])
         self._buffers = [dict(Ke=np.zeros((g.cells.shape[0],) + (self.bs * g.cells.shape[1],) * 2),
                               Fe=np.zeros((g.cells.shape[0], self.bs * g.cells.shape[1])),
                               En=np.zeros((g.cells.shape[0], 3)),
@@ -88,6 +99,72 @@ class Problem:
     @property
     def n_dofs(self):
         return self.n_nodes * self.bs
+
+    def _cell_groups(self):
+        """Global node arrays of the element groups, then (if any) of the rigid joints (4 nodes each)."""
+        joints = [np.array([j.nodes for j in self.joints], dtype=np.int64)] if self.joints else []
+        return [g.cells for g in self.groups] + joints
+
+    def _check_rotation_terms(self):
+        """3-D end moments and rigid joints need the twist DOF, except in a planar scene about z."""
+        if not (self.scene.couples or self.scene.model.joints) or self.dof_set == "spatial":
+            return
+        if self.dof_set != "planar":
+            raise ValueError(f"3-D end moments and rigid joints act on the rotation of a cross-section, which the "
+                             f"effect set {self.effects!r} does not have (no twist DOF); use 'spatial'")
+        for c in self.scene.couples:
+            v = c.reference_moment()
+            if np.linalg.norm(v[:2]) > 1e-14 * np.linalg.norm(v):
+                raise ValueError(f"an end moment {v.tolist()} not about z in the planar effect set; use 'spatial'")
+
+    def _local_dofs(self, nodes):
+        """(rows of a node-major (len(nodes)·4) local array that are DOFs of the effect set, their DOF numbers)."""
+        nodes = np.asarray(nodes, dtype=np.int64)
+        rows = (np.arange(len(nodes))[:, None] * 4 + self.comps).ravel()
+        return rows, (nodes[:, None] * self.bs + np.arange(self.bs)).ravel()
+
+    def _add_block(self, nodes, K, local_cells=None):
+        """Add the (4n, 4n) node-major block K of ``nodes`` (its effect-set rows and columns) to the tangent."""
+        rows, _ = self._local_dofs(nodes)
+        cells = (self.layout.global_to_local[np.asarray(nodes)] if local_cells is None else local_cells)
+        assembly.add_element_matrices(self.A, np.asarray(cells, dtype=np.int32)[None],
+                                      np.ascontiguousarray(K[np.ix_(rows, rows)])[None])
+
+    def _internal_terms(self):
+        """[(term, local cells or None)] of the rigid joints (this rank's chunk of their cell group) and the
+        direction holds (on one rank each) that this rank evaluates."""
+        out = []
+        if self.joints:
+            k = len(self.groups)
+            lo, hi = self.layout.element_ranges[k]
+            out += [(self.joints[i], self.layout.cells[k][i - lo]) for i in range(lo, hi)]
+        return out + [(h, None) for i, h in enumerate(self.holds) if self.comm.rank == self._hold_rank[i]]
+
+    def _rotation_terms(self, U, lam, order, f_int, f_abs, energy):
+        """Rigid joints and the direction holds of oblique free-stretch clamps (internal: energy into role
+        "strip", bending column; forces into f_int, f_abs; this rank's chunk of the joints, the holds on one
+        rank) and 3-D end moments (returned: their nodal forces (n_dofs,) at λ = 1, all ranks; their
+        tangent −λ ∂f/∂u on one rank) at state U."""
+        X = self.scene.model.X
+        for t, cells in self._internal_terms():
+            x, th = X[t.nodes] + U[t.nodes, :3], U[t.nodes, 3]
+            energy[ROLES.index("strip"), 1] += t.energy(x, th)
+            if order >= 1:
+                rows, dofs = self._local_dofs(t.nodes)
+                ft = t.forces(x, th).ravel()[rows]
+                np.add.at(f_int, dofs, ft)
+                np.add.at(f_abs, dofs, np.abs(ft))
+            if order >= 2:
+                self._add_block(t.nodes, complex_jacobian(t.forces, x, th), cells)
+        f_c = np.zeros(self.n_dofs)
+        for i, c in enumerate(self.couples):
+            x, th = X[c.nodes] + U[c.nodes, :3], U[c.nodes, 3]
+            if order >= 1:
+                rows, dofs = self._local_dofs(c.nodes)
+                np.add.at(f_c, dofs, c.forces(x, th).ravel()[rows])
+            if order >= 2 and self.comm.rank == self._couple_rank[i]:
+                self._add_block(c.nodes, -lam * complex_jacobian(c.forces, x, th))
+        return f_c
 
     def _setup_constraints(self):
         sc, pos = self.scene, {c: i for i, c in enumerate(self.comps)}
@@ -111,6 +188,14 @@ class Problem:
                 self.f_ext[node * self.bs + pos[c]] += v
             elif v != 0.0:
                 raise ValueError(f"a load on node {node} component {c} has no DOF in effect set {self.effects!r}")
+        for nodes, vals in sc.point_loads:  # consistent loads of load_at: on prescribed DOFs, part of the reaction
+            for node, row in zip(nodes, vals):
+                for c, v in enumerate(row):
+                    if v != 0.0 and (node, c) not in sc.prescribed:
+                        if c not in pos:
+                            raise ValueError(f"a point load (Scene.load_at) on node {node} component {c} has no "
+                                             f"DOF in effect set {self.effects!r}")
+                        self.f_ext[node * self.bs + pos[c]] += v
 
     # ------------------------------------------------------------------------------------------------------
     def dofs(self, U):
@@ -177,6 +262,9 @@ class Problem:
                                    np.einsum("egj,ejk->egk", g.R[:, :, 2], xe).reshape(n, 3),
                                    np.einsum("egj,ej->eg", g.R[:, :, 0], th).ravel(),
                                    np.einsum("egj,ej->eg", g.R[:, :, 1], th).ravel(), np.inf)
+        for term in self.couples + self.joints:  # the end frames of rotation terms move with the kernel's
+            for fr in term.frames():
+                fr.rebase(x[fr.nodes], U[fr.nodes, 3])
         self.reset_linearisation()
         self.timings["rebased"] += count
         return count
@@ -219,6 +307,7 @@ class Problem:
                 f_abs += np.bincount(idx, np.abs(Fe).ravel(), self.n_dofs)
             if order >= 2:
                 assembly.add_element_matrices(self.A, self.layout.cells[k], Ke)
+        f_couples = self._rotation_terms(U, lam, order, f_int, f_abs, energy)
         if self.comm.size > 1:
             energy = self.comm.allreduce(energy)
             if order >= 1:
@@ -227,8 +316,9 @@ class Problem:
         out = dict(energy=energy)
         ext = -lam * (self.f_ext @ self.dofs(U))
         if order >= 1:
-            out.update(f_int=f_int, f_abs=f_abs, residual=f_int - lam * self.f_ext)
-            f_load = -lam * self.f_ext
+            loads = self.f_ext + f_couples  # per unit λ, at U
+            out.update(f_int=f_int, f_abs=f_abs, residual=f_int - lam * loads)
+            f_load = -lam * loads
         moment_blocks = []
         for mo in self.scene.moments:
             th, g_, H_ = _chord_angle(X, U, mo)
@@ -240,11 +330,13 @@ class Problem:
                             k = node * self.bs + list(self.comps).index(c)
                             out["residual"][k] -= lam * mo.M * sgn * g_[c]
                             f_load[k] -= lam * mo.M * sgn * g_[c]
+                            loads[k] += mo.M * sgn * g_[c]
             if order >= 2:
                 moment_blocks.append(-lam * mo.M * H_)
         out["external"] = ext
         if order >= 1:
             out["load_norm"] = np.linalg.norm(f_load)
+            out["loads"] = loads
         if order >= 2:
             for i, H_ in enumerate(moment_blocks):
                 self._add_moment_tangent(i, H_)
@@ -287,17 +379,24 @@ class Problem:
                 fe = np.einsum("eij,ej->ei", Ke, de)
                 f_int += np.bincount(idx.ravel(), fe.ravel(), self.n_dofs)
                 np.add.at(energy[:, term], g.role[sl], 0.5 * np.einsum("ei,ei->e", de, fe))
+        X = self.scene.model.X
+        for t, _ in self._internal_terms():  # rigid joints and direction holds: their Hessian at the reference
+            rows, dofs = self._local_dofs(t.nodes)
+            K = complex_jacobian(t.forces, X[t.nodes], np.zeros(len(t.nodes)))[np.ix_(rows, rows)]
+            ft = K @ u[dofs]
+            np.add.at(f_int, dofs, ft)
+            energy[ROLES.index("strip"), 1] += 0.5 * u[dofs] @ ft
         if self.comm.size > 1:
             f_int = self.comm.allreduce(f_int)
             energy = self.comm.allreduce(energy)
         return f_int, energy
 
-    def _moment_ranks(self):
-        """(n_moments,) rank that adds each end moment's tangent block: the lowest rank holding both of its
-        nodes (the rank of the patch's last element always does)."""
+    def _block_ranks(self, node_sets):
+        """(len(node_sets),) rank that adds each end moment's tangent block: the lowest rank holding all of its
+        nodes (the rank of the patch's end element always does)."""
         g2l = self.layout.global_to_local
-        mine = np.array([self.comm.rank if g2l[mo.prev] >= 0 and g2l[mo.end] >= 0 else self.comm.size
-                         for mo in self.scene.moments], dtype=np.int64)
+        mine = np.array([self.comm.rank if np.all(g2l[np.asarray(ns)] >= 0) else self.comm.size
+                         for ns in node_sets], dtype=np.int64)
         out = np.empty_like(mine)
         self.comm.Allreduce(mine, out, op=MPI.MIN)
         return out
@@ -319,14 +418,24 @@ class Problem:
         assembly.add_element_matrices(self.A, cells, Ke)
 
     # ------------------------------------------------------------------------------------------------------
-    def factorise(self):
+    def factorise(self, inertia=True):
         """Factorise the tangent held (constraints applied first, symmetrically) unless already factorised,
         and return its inertia on the free DOFs: (negative, zero) pivot counts of the LDLᵀ factorisation
         (Sylvester's law of inertia: the numbers of negative and zero eigenvalues of the tangent restricted to
         the free DOFs; the constrained rows carry a unit diagonal).  The tangent is the energy's Hessian
         (plus any shift, :meth:`shift`): no negative pivot at an equilibrium means a stable one.  Raises
-        FloatingPointError if the factorisation fails."""
+        FloatingPointError if the factorisation fails.
+
+        A problem with non-conservative end moments (``symmetric`` False: 3-D dead or follower couples) has an
+        unsymmetric tangent, factorised by LU, which has no inertia: ``inertia=False`` factorises it (and
+        returns None); asking for the inertia raises ValueError — such a problem has no potential energy to
+        minimise, so :func:`~isofin_fx.solvers.solve` does not apply to it; :func:`~isofin_fx.solvers.arc_length`
+        (with ``lam_max``) does."""
         self._check_open()
+        if inertia and not self.symmetric:
+            raise ValueError("the scene has non-conservative end moments (Scene.dead_moment / follower_moment): "
+                             "no potential energy to minimise and no inertia of its unsymmetric tangent; "
+                             "trace it with solvers.arc_length(..., lam_max=λ_end), which lands on λ_end")
         if not self._factored:
             t0 = time.perf_counter()
             if not self._bc_applied:
@@ -338,8 +447,11 @@ class Problem:
             except PETSc.Error as err:
                 raise FloatingPointError(f"factorisation of the tangent failed ({err}); the tangent is probably "
                                          "singular: check that every rigid-body mode is supported") from err
-            neg, zero, _ = self.ksp.getPC().getFactorMatrix().getInertia()
-            self._inertia = (int(neg), int(zero))
+            if self.symmetric:
+                neg, zero, _ = self.ksp.getPC().getFactorMatrix().getInertia()
+                self._inertia = (int(neg), int(zero))
+            else:
+                self._inertia = None
             self._factored = True
             dt = time.perf_counter() - t0
             self.timings["factor"] += dt
@@ -354,7 +466,7 @@ class Problem:
         factorised (:meth:`factorise`) once per tangent, so that several right-hand sides share it.
         Returns du (n_dofs,) on every rank.
         """
-        self.factorise()
+        self.factorise(inertia=False)
         t0 = time.perf_counter()
         r = rhs.copy()
         r[self.fixed] = 0.0
@@ -454,7 +566,7 @@ class Problem:
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import connected_components
 
-        cells = [g.cells for g in self.groups]
+        cells = self._cell_groups()
         r = np.concatenate([np.repeat(c[:, :1], c.shape[1], axis=1).ravel() for c in cells])
         c_ = np.concatenate([c.ravel() for c in cells])
         n_pieces, label = connected_components(coo_matrix((np.ones(len(r)), (r, c_)),
@@ -486,7 +598,7 @@ class Problem:
             # twist DOF) drop out: work in an orthonormal basis of the modes' span
             Ub, sb, _ = np.linalg.svd(Mf, full_matrices=False)
             basis = Ub[:, sb > 1e-10 * sb.max()]
-            R = basis[fixed]
+            R = np.vstack([basis[fixed], self._hold_rows() @ basis])
             if R.shape[0] == 0:
                 null = np.eye(basis.shape[1])
             else:
@@ -499,6 +611,18 @@ class Problem:
                 out.append(f"piece {k} (nodes {nodes.min()}-{nodes.max()}, {len(nodes)} nodes): "
                            + ", ".join(names[i] for i in free))
         return out
+
+    def _hold_rows(self):
+        """(2 per hold, n_dofs) the constraints the direction holds of oblique free-stretch clamps add to the
+        supports: the neighbour node's translations normal to the held tangent."""
+        rows = []
+        for h in self.holds:
+            nb = h.nodes[1 - h.frame.end]
+            for n in (h.frame.A2, h.frame.A3):
+                r = np.zeros((self.n_nodes, 4))
+                r[nb, :3] = n
+                rows.append(self.dofs(r))
+        return np.array(rows).reshape(-1, self.n_dofs)
 
     def check_supported(self):
         """Raise ValueError naming the free rigid-body modes, if any (see :meth:`free_rigid_modes`)."""
@@ -575,7 +699,7 @@ def _destroy(objs):
         o.destroy()
 
 
-def _direct_solver(comm, A, prefix):
+def _direct_solver(comm, A, prefix, symmetric=True):
     opts = PETSc.Options()
     defaults = {"mat_mumps_icntl_14": 100,  # MUMPS workspace margin in % of its estimate (MUMPS's default 20):
                 # on 2 ranks a 242k-DOF network overflowed it (INFOG(1) = -9, numerical pivoting needs more)
@@ -588,7 +712,7 @@ def _direct_solver(comm, A, prefix):
     ksp.setOptionsPrefix(prefix)
     ksp.setType("preonly")
     pc = ksp.getPC()
-    pc.setType("cholesky")
+    pc.setType("cholesky" if symmetric else "lu")
     pc.setFactorSolverType("mumps")
     ksp.setOperators(A)
     ksp.setFromOptions()
