@@ -42,7 +42,9 @@ class NewtonOptions:
       criterion: round-off in stiff directions contributes R²/K and drops out; du_k is applied), or (b)
       ‖R_free‖ ≤ rtol · ‖f_int‖, or (c) ‖R_free‖ ≤ ``noise_factor`` × the residual noise (the change of R
       under a random 1-ulp perturbation of the coordinates, measured once per step) on ``noise_hits``
-      consecutive iterations after the first correction.
+      consecutive iterations after the first correction; (a) and (c) only while the residual carries no net
+      force (its sum over the free translations within 1e-8 of the sum of |reactions|: the noise is
+      self-equilibrated, a net force is not — it is the faces' imbalance).
     * ``"paper"``: the reference code's ratios (formulation.md §8): max|R_free| / ‖f_int‖₂ < 5e-3 and
       max|du| / max|U − U_prev| < 1e-2 on translations — loose: for comparisons with the reference code only.
 
@@ -164,6 +166,22 @@ def _noise(problem, U, lam, out):
     minus = problem.evaluate(U - d, lam, order=0)
     r = float(np.linalg.norm((plus["residual"] - out["residual"])[problem.free]))
     return r, abs(0.5 * (_total(plus) + _total(minus)) - _total(out))
+
+
+_BALANCE = 1e-8  # net force on the free DOFs, relative to the sum of the reactions, that the energy criterion allows
+
+
+def _balanced(problem, out):
+    """Whether the residual on the free DOFs carries no net force (each translation component's sum within
+    _BALANCE of the sum of |reactions|): round-off noise in the stiff junctions is self-equilibrated element
+    by element, a residual that is not is a force the state has not balanced yet (the faces' balance)."""
+    if not len(problem.fixed):
+        return True
+    tr = [i for i, c in enumerate(problem.comps) if c < 3]
+    r = out["residual"].copy()
+    r[problem.fixed] = 0.0
+    net = np.abs(r.reshape(problem.n_nodes, problem.bs)[:, tr].sum(axis=0)).max()
+    return net <= _BALANCE * float(np.abs(out["f_int"][problem.fixed]).sum())
 
 
 _DELTA_0 = 1e-10    # first inertia-correction shift δ (× the median stiffness of the diagonal)
@@ -290,6 +308,8 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
             if e0 is None and it >= first_e:
                 e0 = e
             tiny = e0 is not None and e <= opt.etol * e0 and it > first_e
+            if not _balanced(problem, out):  # a net force on the free DOFs is no round-off noise
+                low, tiny = 0, False
             if stable and (small or low >= opt.noise_hits):
                 return done(U, out, it, "residual" if small else "noise")
             stationary = small or low >= opt.noise_hits or tiny
