@@ -48,7 +48,7 @@ def test_fit_recovers_modulus_from_noisy_model_curve(shear_curve, tmp_path):
     noisy = clean * (1 + 0.02 * np.random.default_rng(0).standard_normal(len(e)))
     path = tmp_path / "measured.csv"
     path.write_text("# fibrin gel, pure shear\nstrain,stress_Pa\n"
-                    + "".join(f"{a!r},{b!r}\n" for a, b in zip(e, noisy)))
+                    + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in zip(e, noisy)))
     e_read, y = read_curve(path)
     np.testing.assert_array_equal(e_read, e)
     fit = fit_modulus(strain, s, e_read, y)
