@@ -147,8 +147,11 @@ def test_pvbatch_draws_the_standard_picture(box_run, tmp_path):
         pytest.skip(reason)
     out, run, csv = box_run
     png = tmp_path / "net.png"
+    # pvbatch links MPI: the Open MPI singleton of this process (mpi4py) must not leak into it through the
+    # environment (it would try the parent's PMIx server and abort)
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PRTE_"))}
     proc = subprocess.run(cmd + [str(DEMO), str(out / "net.xdmf"), "--out", str(png), "--size", "640", "480"],
-                          capture_output=True, text=True, timeout=600)
+                          capture_output=True, text=True, timeout=600, env=env)
     assert proc.returncode == 0, proc.stderr[-3000:]
     info = json.loads(proc.stdout.strip().splitlines()[-1])
     assert info["time"] == pytest.approx(csv["strain"][-1], rel=1e-15)
