@@ -89,6 +89,8 @@ class NewtonOptions:
                 raise ValueError(f"{name} must be an integer >= {0 if name == 'max_cuts' else 1}, got {v!r}")
         if not self.growth >= 1:
             raise ValueError(f"growth must be >= 1, got {self.growth}")
+        if not isinstance(self.stable, bool):
+            raise ValueError(f"stable must be True or False, got {self.stable!r}")
         if self.rebase is not None and not (-1 < self.rebase <= 1):
             raise ValueError(f"rebase must be None or a cosine in (-1, 1], got {self.rebase}")
 
@@ -646,18 +648,11 @@ def _arc_step(problem, U0, lam0, ut, ds, forward, opt, hist):
     lam_k = lam0 + dlam
     corr = du
     for it in range(opt.max_iter + 1):
-        Uk = problem.nodal(u0 + du, U0)
-        out = problem.evaluate(Uk, lam_k, order=2)
-        rn = np.linalg.norm(out["residual"][problem.free])
-        if not np.isfinite(rn):
-            raise FloatingPointError("residual is NaN/inf")
-        hist.append(rn)
-        if it > 0 and _converged(problem, out, corr, Uk, U0, lam_k, it, opt):
+        Uk, out, done = _corrector_state(problem, U0, u0 + du, lam_k, corr, it, opt, hist)
+        if done:
             if du @ pred <= 0:  # the corrector found the constraint's other intersection, behind the state
                 raise FloatingPointError("the arc-length corrector turned back along the path")
             return Uk, lam_k, du, it, out, sgn
-        if it == opt.max_iter:
-            raise FloatingPointError("no convergence")
         q = out["loads"].copy()
         q[problem.fixed] = 0.0
         dur = problem.solve_linear(-out["residual"])
@@ -680,18 +675,28 @@ def _land(problem, U0, lam0, ut, lam1, opt, hist):
     u0 = problem.dofs(U0)
     du, corr = (lam1 - lam0) * ut, None
     for it in range(opt.max_iter + 1):
-        Uk = problem.nodal(u0 + du, U0)
-        out = problem.evaluate(Uk, lam1, order=2)
-        rn = np.linalg.norm(out["residual"][problem.free])
-        if not np.isfinite(rn):
-            raise FloatingPointError("residual is NaN/inf")
-        hist.append(rn)
-        if it > 0 and _converged(problem, out, corr, Uk, U0, lam1, it, opt):
+        Uk, out, done = _corrector_state(problem, U0, u0 + du, lam1, corr, it, opt, hist)
+        if done:
             return Uk, du, it, out
-        if it == opt.max_iter:
-            raise FloatingPointError("no convergence")
         corr = problem.solve_linear(-out["residual"])
         du = du + corr
+
+
+def _corrector_state(problem, U0, u, lam, corr, it, opt, hist):
+    """Iteration ``it`` of a corrector from the converged state U0: the state of DOF vector u, evaluated at λ
+    (tangent assembled), its residual norm appended to ``hist``; returns (U, out, converged after the last
+    correction ``corr``).  Raises FloatingPointError on NaN, or when it is the last allowed iteration."""
+    Uk = problem.nodal(u, U0)
+    out = problem.evaluate(Uk, lam, order=2)
+    rn = np.linalg.norm(out["residual"][problem.free])
+    if not np.isfinite(rn):
+        raise FloatingPointError("residual is NaN/inf")
+    hist.append(rn)
+    if it > 0 and _converged(problem, out, corr, Uk, U0, lam, it, opt):
+        return Uk, out, True
+    if it == opt.max_iter:
+        raise FloatingPointError("no convergence")
+    return Uk, out, False
 
 
 def _refine_limit(problem, Uk, lam_k, du_k, ut_k, g_prev, opt, tol, max_trials=30):

@@ -91,6 +91,7 @@ CASES = {
     "wrong .npz keys": (lambda: network.load(_savez(a=np.zeros(3))), "corrupt network file: keys"),
     "Newton max_iter < 1": (lambda: NewtonOptions(max_iter=0), "max_iter must be an integer >= 1"),
     "Newton growth < 1": (lambda: NewtonOptions(growth=0.5), "growth must be >= 1"),
+    "Newton stable not a bool": (lambda: NewtonOptions(stable="yes"), "stable must be True or False"),
     "arc length ds <= 0": (lambda: arc_length(_clamped(), ds=0.0, n_steps=5), "ds > 0"),
     "checkpoint state shape": (lambda: io.Checkpoint(_tmpdir()).write(0, 0.0, np.zeros((3, 3))), r"\(n_nodes, 4\)"),
 }
