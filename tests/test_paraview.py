@@ -147,11 +147,16 @@ def test_pvbatch_draws_the_standard_picture(box_run, tmp_path):
         pytest.skip(reason)
     out, run, csv = box_run
     png = tmp_path / "net.png"
-    # pvbatch links MPI: the Open MPI singleton of this process (mpi4py) must not leak into it through the
-    # environment (it would try the parent's PMIx server and abort)
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PRTE_"))}
-    proc = subprocess.run(cmd + [str(DEMO), str(out / "net.xdmf"), "--out", str(png), "--size", "640", "480"],
-                          capture_output=True, text=True, timeout=600, env=env)
+    # a clean environment: pvbatch links MPI and VTK, and what this process set up for its own (mpi4py's Open
+    # MPI singleton, isofin_fx.plot's VTK_DEFAULT_OPENGL_WINDOW for offscreen pyvista) made it abort
+    env = {k: os.environ[k] for k in ("PATH", "HOME", "LANG", "DISPLAY", "TMPDIR") if k in os.environ}
+    for _ in range(3):  # Debian's pvbatch under xvfb-run aborts (SIGABRT, exit 134) now and then inside
+        # pytest (1 in 2–6 runs, never in 11 direct runs; cause not found): a crash of the viewer before it
+        # read anything is tried again, a wrong picture or value is not
+        proc = subprocess.run(cmd + [str(DEMO), str(out / "net.xdmf"), "--out", str(png), "--size", "640", "480"],
+                              capture_output=True, text=True, timeout=600, env=env)
+        if proc.returncode != 134:
+            break
     assert proc.returncode == 0, proc.stderr[-3000:]
     info = json.loads(proc.stdout.strip().splitlines()[-1])
     assert info["time"] == pytest.approx(csv["strain"][-1], rel=1e-15)
