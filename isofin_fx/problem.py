@@ -342,7 +342,7 @@ class Problem:
                 self._add_moment_tangent(i, H_)
             assembly.finish_matrix(self.A)
             self._bc_applied = self._factored = False
-            self._unshifted = None  # diagonal saved by shift()
+            self._unshifted = None  # diagonal saved by shift_scale()
         self.timings["kernel"] += t_kernel
         self.timings["evaluations"] += 1
         self.timings["assembly"] += time.perf_counter() - t_start - t_kernel
@@ -504,20 +504,11 @@ class Problem:
     def __exit__(self, *exc):
         self.close()
 
-    def shift(self, delta):
-        """Shift the tangent held (that of the last order-2 :meth:`evaluate`): A ← K + δ S on the free DOFs,
-        S = diag(s_c) with s_c the median of |diag K| over the free DOFs of component c (one scale for the
-        translations, one for the twist: δ is dimensionless, and the shift adds the same stiffness to every
-        translation, as a multiple of the identity does in Nocedal & Wright §3.4).  Positive definite for a
-        large enough δ where K is not (the inertia correction of :func:`~isofin_fx.solvers.minimise`).
-
-        It may be called again after :meth:`solve_linear` with another δ: the diagonal is then set from the
-        unshifted one saved at the first call, the constraints stay applied (unit diagonal), and the next
-        solve refactorises — the same matrix as re-evaluating and shifting, at the cost of a factorisation
-        only.  Returns the scale S (n_dofs,) in global DOF order (zero on constrained DOFs)."""
+    def shift_scale(self):
+        """The scale S of :meth:`shift` (n_dofs,), global DOF order, zero on constrained DOFs: the median of
+        |diag K| over the free DOFs, one value for the translations and one for the twist, from the tangent
+        held (that of the last order-2 :meth:`evaluate`; its unshifted diagonal is saved on the first call)."""
         self._check_open()
-        if not (np.isfinite(delta) and delta >= 0):
-            raise ValueError(f"shift delta must be a finite number >= 0, got {delta!r}")
         if not hasattr(self, "_bc_applied"):
             raise RuntimeError("shift needs the tangent of an order-2 evaluate()")
         if self._unshifted is None:  # (the constraints leave the free DOFs' diagonal as assembled)
@@ -533,10 +524,27 @@ class Problem:
             self._scale = np.where(free, med[None, :], 0.0).ravel()
             self._scale_local = self._scale.reshape(self.n_nodes, self.bs)[self.layout.local_to_global[
                 :self.layout.n_owned]].ravel()
+        return self._scale
+
+    def shift(self, delta):
+        """Shift the tangent held (that of the last order-2 :meth:`evaluate`): A ← K + δ S on the free DOFs,
+        S = diag(s_c) of :meth:`shift_scale` (one scale for the translations, one for the twist: δ is
+        dimensionless, and the shift adds the same stiffness to every translation, as a multiple of the
+        identity does in Nocedal & Wright §3.4).  Positive definite for a large enough δ where K is not (the
+        inertia correction of :func:`~isofin_fx.solvers.minimise`).
+
+        It may be called again after :meth:`solve_linear` with another δ: the diagonal is then set from the
+        unshifted one saved at the first call, the constraints stay applied (unit diagonal), and the next
+        solve refactorises — the same matrix as re-evaluating and shifting, at the cost of a factorisation
+        only.  Returns S."""
+        self._check_open()
+        if not (np.isfinite(delta) and delta >= 0):
+            raise ValueError(f"shift delta must be a finite number >= 0, got {delta!r}")
+        S = self.shift_scale()
         unit = self._fixed_local() if self._bc_applied else ()
         assembly.shift_diagonal(self.A, self._unshifted, delta * self._scale_local, self._diagonal, unit)
         self._factored = False
-        return self._scale
+        return S
 
     def tangent_times(self, v):
         """A v (n_dofs,) for a DOF vector v (n_dofs,), with A the tangent of the last order-2

@@ -195,17 +195,18 @@ def _corrected_step(problem, g, memory, correct=True):
     the smallest δ of the sequence δ₀ = max(memory/3, _DELTA_0), 8ⁱδ₀ (100ⁱδ₀ while no shift is known) that
     makes K + δS positive definite: the inertia correction of Wächter & Biegler (2006, §3.1), read from the
     LDLᵀ factorisation's pivots (``correct=False``: Newton's step, δ = 0 whatever the inertia; −1 negative
-    pivots for an unsymmetric tangent, which has none).  Returns (p, δ, negative pivots of K itself, S,
+    pivots for an unsymmetric tangent, which has none).  Returns (p, δ, negative pivots of K itself,
     factorisations)."""
     delta, n, neg0 = 0.0, 0, None
     while True:
-        S = problem.shift(delta)
+        if delta > 0:
+            problem.shift(delta)
         inertia = problem.factorise(inertia=correct or problem.symmetric)
         neg = -1 if inertia is None else inertia[0]  # (−1: an unsymmetric tangent has no inertia)
         n += 1
         neg0 = neg if neg0 is None else neg0
         if neg == 0 or not correct:
-            return problem.solve_linear(g), delta, neg0, S, n
+            return problem.solve_linear(g), delta, neg0, n
         if delta >= _DELTA_MAX:
             raise FloatingPointError(f"the Hessian stays indefinite up to the shift {delta:.1e} × its median "
                                      "diagonal")
@@ -295,7 +296,7 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
         if not recheck:
             hist.append(rn)
         t0 = time.perf_counter()
-        p, delta, neg0, S, nf = _corrected_step(problem, -g, memory, opt.stable)
+        p, delta, neg0, nf = _corrected_step(problem, -g, memory, opt.stable)
         t["solve"] += time.perf_counter() - t0
         t["factorisations"] += nf
         memory = delta if delta > 0 else memory
@@ -326,7 +327,7 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
         E0 = _total(out)
         if stationary and not stable:  # a saddle: leave it along negative curvature
             t0 = time.perf_counter()
-            v, curv = _negative_curvature(problem, S, delta)
+            v, curv = _negative_curvature(problem, problem.shift_scale(), delta)
             t["solve"] += time.perf_counter() - t0
             if v is None:
                 raise FloatingPointError(f"a stationary point with {neg0} negative pivots and no direction "
@@ -336,7 +337,7 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
             continue
         if not opt.stable:  # Newton's iteration
             U, du = problem.nodal(problem.dofs(U) + p, U), p
-            out = evaluate(U)
+            out = evaluate(U, order=1 if tiny else 2)
             if tiny:
                 return done(U, out, it + 1, "energy")
             continue
@@ -351,7 +352,7 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
         if watch is not None:  # a free Newton step; Π is checked against the reference's only
             trial = problem.nodal(problem.dofs(U) + p, U)
             try:
-                o = evaluate(trial)
+                o = evaluate(trial, order=1 if tiny and stable else 2)
                 E = _total(o)
             except FloatingPointError:
                 o, E = None, math.inf
@@ -386,6 +387,7 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
         if tiny and stable and k == 0:  # the energy criterion: the Newton update is negligible, applied
             return done(trial, o, it + 1, "energy")
         U, out, du = trial, o, (p if delta == 0 and k == 0 else None)
+        watch = [U, out, E, None, 0]  # a sufficient decrease made: free Newton steps again from here
     raise FloatingPointError(f"no convergence in {len(hist) - 1} iterations (residuals "
                              f"{['%.2e' % h for h in hist[-3:]]}, noise {noise:.2e})")
 
