@@ -45,15 +45,10 @@ import numba
 
 _fast = dict(cache=True, nogil=True, fastmath=False)
 
-# layout of a Gauss point's linearisation (mixed-integration-point tangent, see point_energy): q (8),
-# strains (4), strain gradients (4 × 8), validity flag
-LIN = 45
-_LIN_OK = 44
-NO_LIN = np.zeros((1, 1, LIN))  # the ``lin`` argument of element_kernel when mip is off
 
 
 @numba.njit(**_fast)
-def point_energy(y, m, psi, psi1, nA, M2, M3, F2, F3, ka, kb2, kb3, kt, order, J, grad, hess, lin, mip):
+def point_energy(y, m, psi, psi1, nA, M2, M3, F2, F3, ka, kb2, kb3, kt, order, J, grad, hess):
     """Energy density of one Gauss point in frame coordinates, with its gradient and Hessian.
 
     Parameters
@@ -67,13 +62,6 @@ def point_energy(y, m, psi, psi1, nA, M2, M3, F2, F3, ka, kb2, kb3, kt, order, J
     order : 0 energy only, 1 also ``grad``, 2 also ``hess``.
     J : (12, 13) work array.  grad : (8,) and hess : (8, 8) outputs, derivatives with respect to
         (y1, y2, y3, m1, m2, m3, ψ, ψ').
-    lin : (LIN,) linearisation point of the mixed-integration-point tangent, used and updated when
-        ``mip`` and order ≥ 1: q = (y, m, ψ, ψ'), the strains e = (ε, κ2, κ3, τ) and their gradients in q,
-        and a validity flag.  With a valid point, the Hessian's geometric part uses the stresses
-        k_c (e_c + ∇e_c · (q − q_lin)) — the stresses of the strains linearised at the previous iterate
-        (Magisano, Leonetti & Garcea, CMAME 2017) — instead of k_c e_c(q): a modified tangent with the
-        same residual and the same solutions, which converges in far fewer iterations for slender beams
-        (EA/EI ≫ 1).  Then the current q, e, ∇e are stored.  ``mip`` = 0 leaves ``lin`` untouched.
 
     Returns
     -------
@@ -147,33 +135,11 @@ def point_energy(y, m, psi, psi1, nA, M2, M3, F2, F3, ka, kb2, kb3, kt, order, J
     fm = ka * eps
     for i in range(3):
         grad[i] += fm * y[i]
-    if mip:
-        if order == 2 and lin[_LIN_OK] == 1.0:
-            # stresses of the strains linearised at the stored point (the Hessian's geometric part only);
-            # row 11 of J holds q − q_lin
-            dq = J[11]
-            dq[0], dq[1], dq[2], dq[3] = y0 - lin[0], y1 - lin[1], y2 - lin[2], m0 - lin[3]
-            dq[4], dq[5], dq[6], dq[7] = m1 - lin[4], m2 - lin[5], psi - lin[6], psi1 - lin[7]
-            e_m, e_b2, e_b3, e_t = lin[8], lin[9], lin[10], lin[11]
-            for i in range(8):
-                e_m += lin[12 + i] * dq[i]
-                e_b2 += lin[20 + i] * dq[i]
-                e_b3 += lin[28 + i] * dq[i]
-                e_t += lin[36 + i] * dq[i]
-            fm, fB, fC, fT = ka * e_m, kb2 * e_b2, kb3 * e_b3, kt * e_t
-        lin[0], lin[1], lin[2], lin[3], lin[4], lin[5], lin[6], lin[7] = y0, y1, y2, m0, m1, m2, psi, psi1
-        lin[8], lin[9], lin[10], lin[11] = eps, k2, k3, tau
-        for i in range(8):
-            lin[12 + i] = y[i] if i < 3 else 0.0
-            lin[20 + i] = dk2[i]
-            lin[28 + i] = dk3[i]
-            lin[36 + i] = dt[i]
-        lin[_LIN_OK] = 1.0
     if order == 1:
         return Wm, Wb, Wt
 
-    # Hessian: Σ k ∇f ∇fᵀ + σ_f H_f over f = ε, κ2, κ3, τ, σ_f = k f (or the mixed point's stress: fm, fB,
-    # fC, fT above); upper triangle, mirrored at the end
+    # Hessian: Σ k ∇f ∇fᵀ + σ_f H_f over f = ε, κ2, κ3, τ, σ_f = k f (fm, fB, fC, fT above); upper
+    # triangle, mirrored at the end
     for i in range(8):
         for j in range(i, 8):
             hess[i, j] = kb2 * dk2[i] * dk2[j] + kb3 * dk3[i] * dk3[j] + kt * dt[i] * dt[j]
@@ -274,7 +240,7 @@ def point_energy_planar(y, m, nA, kappa0, ka, kb, order, grad, hess):
 
 
 @numba.njit(parallel=True, **_fast)
-def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, comps, order, Ke, Fe, En, lin, mip):
+def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, comps, order, Ke, Fe, En):
     """Residuals, tangents and energies of all elements of one group.
 
     Parameters
@@ -292,8 +258,6 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, comps, order, K
     order : 0 energies, 1 + residual Fe, 2 + tangent Ke.
     Ke : (n_el, bs·nen, bs·nen), Fe : (n_el, bs·nen), En : (n_el, 3) outputs (overwritten), nodal DOF
         ordering (node-major: node j, component c at j·bs + c).
-    lin : (n_el, ng, LIN) Gauss-point linearisations, used and updated when ``mip`` is true (spatial
-        kernel only; see :func:`point_energy`); any (1, 1, LIN) array when ``mip`` is false.
 
     Notes
     -----
@@ -314,7 +278,6 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, comps, order, K
         else:
             r0[c], r1[c] = comps[c], 3 + comps[c]
     planar = bs == 2  # components (u_x, u_y): planar kernel in global coordinates
-    mi = 1 if mip else 0  # lin is (1, 1, LIN) without mip
     n_chunks = (n_el + 15) // 16  # chunks of ~16 elements share one set of work arrays
     for ch in numba.prange(n_chunks):
         # work arrays, one set per chunk of elements
@@ -383,7 +346,7 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, comps, order, K
                     Wm, Wb, Wt = point_energy(y, m, psi - F[e, g, 2], psi1 + F[e, g, 3], nA[e, g], Mr[e, g, 0],
                                               Mr[e, g, 1], F[e, g, 0], F[e, g, 1], coef[e, 0] * inA3,
                                               coef[e, 1] * inA3, coef[e, 2] * inA3, coef[e, 3] * inA, order, J,
-                                              gl, Hl, lin[e * mi, g * mi], mip)
+                                              gl, Hl)
                 En[e, 0] += w * Wm
                 En[e, 1] += w * Wb
                 En[e, 2] += w * Wt

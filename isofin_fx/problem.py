@@ -14,7 +14,7 @@ from petsc4py import PETSc
 
 from . import assembly
 from .couples import complex_jacobian
-from .kernels import LIN, NO_LIN, element_kernel, rebase_frames
+from .kernels import element_kernel, rebase_frames
 from .model import ROLES, element_groups
 from .scene import EFFECTS, infer_effects, split_effects
 
@@ -89,8 +89,7 @@ class Problem:
         self._hold_rank = self._block_ranks([h.nodes for h in self.holds])
         self._buffers = [dict(Ke=np.zeros((g.cells.shape[0],) + (self.bs * g.cells.shape[1],) * 2),
                               Fe=np.zeros((g.cells.shape[0], self.bs * g.cells.shape[1])),
-                              En=np.zeros((g.cells.shape[0], 3)),
-                              lin=np.zeros(g.wq.shape + (LIN,))) for g in self.groups]
+                              En=np.zeros((g.cells.shape[0], 3))) for g in self.groups]
         # seconds in kernels and assembly (per evaluate), solve_linear (of which ``factor``: constraints +
         # factorisation), and the call counts
         self.timings = dict(kernel=0.0, assembly=0.0, evaluations=0, solve=0.0, solves=0, factor=0.0,
@@ -216,17 +215,11 @@ class Problem:
         u[self.fixed] = lam * self.fixed_values
         return self.nodal(u, U)
 
-    def reset_linearisation(self):
-        """Forget the Gauss-point linearisations of the mixed-integration-point tangent (the next
-        ``evaluate(..., mip=True)`` of order 2 assembles the exact tangent)."""
-        for buf in self._buffers:
-            buf["lin"][..., -1] = 0.0
-
-    def _kernel(self, g, sel, U, order, Ke, Fe, En, coef=None, lin=NO_LIN, mip=False):
+    def _kernel(self, g, sel, U, order, Ke, Fe, En, coef=None):
         """Element kernel on the elements ``sel`` (slice or index array) of group ``g`` at state U."""
         element_kernel(self.scene.model.X, U, g.cells[sel], g.sign[sel], g.R[sel], g.wq[sel], g.Q[sel],
                        g.nA[sel], g.Mr[sel], g.F[sel], g.coef[sel] if coef is None else coef, self.comps, order,
-                       Ke, Fe, En, lin, mip)
+                       Ke, Fe, En)
 
     def update_frames(self, U, threshold=0.0, reversal=None):
         """Rebase the frames of all Gauss points onto the current directors at the converged state U
@@ -265,16 +258,11 @@ class Problem:
         for term in self.couples + self.joints:  # the end frames of rotation terms move with the kernel's
             for fr in term.frames():
                 fr.rebase(x[fr.nodes], U[fr.nodes, 3])
-        self.reset_linearisation()
         self.timings["rebased"] += count
         return count
 
-    def evaluate(self, U, lam, order=2, mip=False):
+    def evaluate(self, U, lam, order=2):
         """Energies, residual and (order 2) tangent at state ``U`` and load factor ``lam``.
-
-        ``mip``: the tangent is the mixed-integration-point one (kernels.point_energy: geometric stiffness
-        from the stresses linearised at the state of the previous ``mip`` evaluation of order ≥ 1, which
-        becomes U); energies and residual are unchanged.  Spatial effect sets only (others ignore it).
 
         Returns a dict: ``energy`` (internal, by role and term: (len(ROLES), 3) array), ``external``
         (potential of the loads), ``f_int`` (n_dofs,), ``residual`` = f_int − f_ext(λ) + moment terms,
@@ -298,7 +286,7 @@ class Problem:
             sl = slice(lo, hi)
             Ke, Fe, En = buf["Ke"][sl], buf["Fe"][sl], buf["En"][sl]
             t0 = time.perf_counter()
-            self._kernel(g, sl, U, order, Ke, Fe, En, lin=buf["lin"][sl] if mip else NO_LIN, mip=mip)
+            self._kernel(g, sl, U, order, Ke, Fe, En)
             t_kernel += time.perf_counter() - t0
             np.add.at(energy, g.role[sl], En)
             if order >= 1:

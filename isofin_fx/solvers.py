@@ -249,7 +249,8 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
     Between line searches, Newton's full steps are taken while K is positive definite, Π checked only
     against the last reference state (the watchdog technique, Chamberlain et al. 1982): rotations make
     Newton's steps raise Π on their way to the solution, and an Armijo test at every step would cut them
-    down to crawling.
+    down to crawling.  After a line-search step (sufficient decrease from the reference) the watchdog
+    starts again from the point it reached.
 
     Returns (U, out, iterations, residual norms, timings) — ``timings["criterion"]`` names the test that
     ended the iterations — or raises FloatingPointError (no convergence in ``opt.max_iter`` iterations, NaN,
@@ -286,7 +287,7 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
     # the watchdog (Chamberlain et al. 1982): Newton steps are taken in full while the Hessian is positive
     # definite, Π checked only against the last reference state (U, out, Π, Newton slope gᵀp there, free steps
     # since); after _WATCHDOG steps without sufficient decrease, or where the Hessian is indefinite, the
-    # iteration goes back to the reference and goes on monotone (line search)
+    # iteration goes back to the reference and takes a line-search step, whose end is the next reference
     watch = [U, out, _total(out), None, 0]
     for it in range(opt.max_iter + 1):
         g = out["residual"]
@@ -344,7 +345,7 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
         slope = float(p @ g)  # gᵀp < 0
         if watch is not None and watch[3] is None:  # at the reference: its Newton slope
             watch[3] = slope
-        if watch is not None and not (stable and delta == 0):  # the Hessian is indefinite: monotone from now on
+        if watch is not None and not (stable and delta == 0):  # the Hessian is indefinite: a line-search step
             watch = None if watch[0] is U else _watchdog_back(watch, E0, e_tol)
             if watch is not None:
                 U, out, watch, du, recheck = watch[0], evaluate(watch[0]), None, None, True
@@ -360,7 +361,7 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
                 watch = [trial, o, E, None, 0]
             elif np.isfinite(E) and watch[4] + 1 < _WATCHDOG:
                 watch[4] += 1
-            else:  # back to the reference, monotone from there
+            else:  # back to the reference, a line-search step from there
                 U, out, watch, du, recheck = watch[0], evaluate(watch[0]), None, None, True
                 continue
             if tiny and stable:

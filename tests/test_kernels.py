@@ -4,7 +4,7 @@ import pytest
 
 from isofin_fx import curves
 from isofin_fx.benchmarks import straight_patch, undulated_curve
-from isofin_fx.kernels import LIN, point_energy
+from isofin_fx.kernels import point_energy
 from isofin_fx.model import Material, Model, circular_section, patch_triad, smallest_rotation
 from isofin_fx.problem import Problem
 from isofin_fx.scene import Scene
@@ -36,7 +36,7 @@ def test_point_energy_matches_literal_formulation(trial):
     M = Q @ A11
     J, g, H = np.empty((12, 13)), np.zeros(8), np.zeros((8, 8))
     mine = point_energy(Q @ a1, Q @ a11, psi, psi1, nA, M[1], M[2], M[1] / nA, M[2] / nA, k[0] / nA**3,
-                        k[1] / nA**3, k[2] / nA**3, k[3] / nA, 0, J, g, H, np.zeros(LIN), False)
+                        k[1] / nA**3, k[2] / nA**3, k[3] / nA, 0, J, g, H)
     ref = energy_density(A1, A11, a1, a11, psi, psi1, T0, *k)
     np.testing.assert_allclose(mine, ref, rtol=1e-12, atol=1e-14 * max(ref))
 
@@ -54,7 +54,7 @@ def test_point_gradient_hessian_central_differences(antipodal):
     J, g, H = np.empty((12, 13)), np.zeros(8), np.zeros((8, 8))
 
     def W(v, order=0):
-        return sum(point_energy(v[:3], v[3:6], v[6], v[7], *p, order, J, g, H, np.zeros(LIN), False))
+        return sum(point_energy(v[:3], v[3:6], v[6], v[7], *p, order, J, g, H))
 
     W(z, 2)
     g0, H0 = g.copy(), H.copy()

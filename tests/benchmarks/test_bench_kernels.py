@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from isofin_fx import benchmarks as B
-from isofin_fx.kernels import LIN, NO_LIN, element_kernel, point_energy
+from isofin_fx.kernels import element_kernel, point_energy
 from isofin_fx.problem import Problem
 
 
@@ -36,12 +36,11 @@ def _point_loop(y, m, psi, nA, Mr, wq, coef, out):
     J = np.empty((12, 13))
     grad = np.zeros(8)
     hess = np.zeros((8, 8))
-    lin = np.zeros(LIN)
     out[0] = out[1] = 0.0
     for i in range(y.shape[0]):
         a = 1.0 / nA[i]
         W = point_energy(y[i], m[i], psi[i, 0], psi[i, 1], nA[i], Mr[i, 0], Mr[i, 1], Mr[i, 0] * a, Mr[i, 1] * a,
-                         coef[0] * a**3, coef[1] * a**3, coef[2] * a**3, coef[3] * a, 2, J, grad, hess, lin, False)
+                         coef[0] * a**3, coef[1] * a**3, coef[2] * a**3, coef[3] * a, 2, J, grad, hess)
         out[0] += wq[i] * (W[0] + W[1] + W[2])
         out[1] += hess[7, 7]
 
@@ -88,7 +87,7 @@ def test_point_kernel_throughput(benchmark, fibre_group, one_thread):
     # the loop integrates the same energy as the element kernel (1e-12: summation order only)
     En = np.zeros((g.cells.shape[0], 3))
     element_kernel(m.X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.F, g.coef, np.arange(4), 0,
-                   np.zeros((1, 1, 1)), np.zeros((1, 1)), En, NO_LIN, False)
+                   np.zeros((1, 1, 1)), np.zeros((1, 1)), En)
     assert out[0] == pytest.approx(En.sum(), rel=1e-12)
     # ∂²W/∂ψ'² = G Ip/|A1| at every point
     assert out[1] == pytest.approx(np.sum(g.coef[:, 3:4] / g.nA), rel=1e-12)
@@ -104,8 +103,7 @@ def test_kernel_throughput(benchmark, fibre_group, one_thread, order):
     comps = np.arange(4)
 
     def run():
-        element_kernel(m.X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.F, g.coef, comps, order, Ke, Fe, En,
-                       NO_LIN, False)
+        element_kernel(m.X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.F, g.coef, comps, order, Ke, Fe, En)
 
     run()
     benchmark(run)
