@@ -66,6 +66,22 @@ def sparsity_pattern(comm, imap, bs: int, cell_groups, diagonal_rows: np.ndarray
     return sp
 
 
+def sparsity_rows(sp):
+    """The assembled pattern's owned block rows: (first global row, offsets (n_owned + 1,), global block
+    column indices), in the IndexMap's (= PETSc's) numbering."""
+    g = sp.graph
+    if DOLFINX_VERSION >= (0, 8):  # dolfinx 0.8 (nanobind): a pair (edges, offsets)
+        cols, offsets = g
+    else:
+        cols, offsets = g.array, g.offsets
+    rmap, cmap = sp.index_map(0), sp.column_index_map()
+    n = rmap.size_local
+    offsets = np.asarray(offsets, dtype=np.int64)[:n + 1]  # (dolfinx 0.5's graph also has the ghost rows)
+    lo = cmap.local_range[0]
+    glob = np.concatenate([np.arange(lo, lo + cmap.size_local), np.asarray(cmap.ghosts, dtype=np.int64)])
+    return rmap.local_range[0], offsets, glob[np.asarray(cols, dtype=np.int64)[:offsets[-1]]]
+
+
 def create_matrix(comm, sp, kind: str = "baij"):
     """PETSc matrix of type ``kind`` ("baij" or "sbaij") from an assembled sparsity pattern; carries the
     blocked local-to-global map.

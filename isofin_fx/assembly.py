@@ -173,11 +173,25 @@ def create_matrix(layout: DofLayout, symmetric: bool = False) -> PETSc.Mat:
                                                     np.arange(layout.n_owned, dtype=np.int32))
     A = _dolfinx.create_matrix(layout.comm, layout.sparsity, "sbaij" if symmetric else "baij")
     if symmetric:
+        # dolfinx's SBAIJ preallocation is not that of the upper triangle: the first assembly then
+        # reallocated thousands of times (a 40k-DOF network: 8760 mallocs, 20 s, 45× the memory used); the
+        # exact upper-triangle counts per block row, in the diagonal and off-diagonal parts
+        A.setPreallocationNNZ(_upper_counts(layout))
         A.setOption(PETSc.Mat.Option.IGNORE_LOWER_TRIANGULAR, True)
-        # dolfinx preallocates SBAIJ rows by the blocked pattern's upper part only per diagonal block row;
-        # the first assembly may add the rest (once per topology: the pattern is kept afterwards)
-        A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
     return A
+
+
+def _upper_counts(layout: DofLayout):
+    """(d_nnz, o_nnz): blocks per owned block row of the upper triangle (global column ≥ global row) of the
+    sparsity pattern, with the column owned by this rank (d) or by another (o, a higher rank)."""
+    first, offsets, cols = _dolfinx.sparsity_rows(layout.sparsity)
+    n = len(offsets) - 1
+    rows = np.repeat(np.arange(n), np.diff(offsets))
+    upper = cols >= first + rows
+    owned = cols < first + n
+    d = np.bincount(rows[upper & owned], minlength=n).astype(PETSc.IntType)
+    o = np.bincount(rows[upper & ~owned], minlength=n).astype(PETSc.IntType)
+    return d, o
 
 
 def create_vector(layout: DofLayout) -> PETSc.Vec:
