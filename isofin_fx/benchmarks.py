@@ -143,6 +143,76 @@ def run_mainspring(n_steps=8, options=None, n_gauss=None, writer=None, **kw):
 
 
 # ---------------------------------------------------------------------------------------------------------
+# unrolling a long circular arc (docs/beams.md §8)
+def unroll_exact(f, L, sweep, EI, EA):
+    """Exact tip (x, y) and tip rotation of this model's arc of length L and sweep ``sweep`` (radians,
+    counter-clockwise, clamped at the origin with tangent +x) under the end moment M = −f·EI·sweep/L.
+
+    Pure bending of a curved rod: the force vanishes and the state is uniform.  With the reference
+    curvature φ0 = sweep/L, the stretch λ and the turning rate φ (per reference length), this model's
+    energy per length is ½EA ((λ² − 1)/2)² + ½EI (λφ − φ0)² − M (φ − φ0) (formulation.md §2: the bending
+    measure is λ² times the current curvature minus the reference one), stationary at
+    EI λ (λφ − φ0) = M and EA λ² (λ² − 1)/2 + M φ = 0: a circle of radius λ/φ (straight for f = 1)."""
+    phi0 = sweep / L
+    M = -f * EI * phi0
+    if M == 0:
+        return np.array([np.sin(sweep), 1 - np.cos(sweep)]) / phi0, 0.0
+    g = lambda lam: EA * lam**2 * (lam**2 - 1) / 2 + M * (M / (EI * lam) + phi0) / lam
+    lam = brentq(g, 0.5, 1.5)
+    phi = (M / (EI * lam) + phi0) / lam
+    t = phi * L
+    if abs(t) < 1e-8:
+        return np.array([lam * L, lam * L * t / 2]), (phi - phi0) * L
+    return lam / phi * np.array([np.sin(t), 1 - np.cos(t)]), (phi - phi0) * L
+
+
+def unroll_scene(sweep=1.5 * np.pi, degree=4, n_elements=8, patches=1, radius=1e-3, L=1.0, E=1e6, turns=1.0,
+                 strip_factor=1e4, effects=None):
+    """Circular arc of length L and sweep ``sweep`` (counter-clockwise, clamped at the origin with tangent
+    +x), end moment M = −turns·EI·sweep/L about z that unrolls it (straight at ``turns`` = 1).
+
+    ``patches = 1``: one patch (``curves.circular_arc``: smooth knots for sweep >= π); ``patches > 1``: that
+    many arcs of sweep/patches (< π each, ``n_elements`` each) end to end with bending strips of
+    ``strip_factor``."""
+    rho = L / abs(sweep)
+    sec, mat = circular_section(radius), Material(E, 0.3)
+    k = np.sign(sweep)
+    a0 = -k * np.pi / 2  # centre (0, k ρ): the arc starts at the origin along +x
+    pieces = [curves.circular_arc([0.0, k * rho], rho, a0 + i * sweep / patches, a0 + (i + 1) * sweep / patches,
+                                  degree, n_elements) for i in range(patches)]
+    m = Model()
+    last = _chain(m, pieces, sec, mat, strip_factor)
+    s = Scene(m, effects=effects)
+    s.clamp(0, "start")
+    s.end_moment(last, -turns * E * sec.I3 * sweep / L, axis=(0, 0, 1))
+    return s
+
+
+def run_unroll(n_steps=8, options=None, **kw):
+    """Unrolling: tip position and rotation errors against :func:`unroll_exact` at every converged step
+    (``kw`` go to :func:`unroll_scene`)."""
+    s = unroll_scene(**kw)
+    t0 = time.perf_counter()
+    pb = Problem(s)
+    res = _solve(pb, n_steps, options)
+    m, sec, E = s.model, s.model.patches[0].section, s.model.patches[0].material.E
+    sweep, L = kw.get("sweep", 1.5 * np.pi), kw.get("L", 1.0)
+    tip, prev = s.moments[0].end, s.moments[0].prev
+    turns = -s.moments[0].M / (E * sec.I3 * sweep / L)
+    rows = []
+    for r in res[1:]:
+        ex, rot = unroll_exact(turns * r.lam, L, sweep, E * sec.I3, E * sec.A)
+        x = m.X[tip, :2] + r.U[tip, :2]
+        d = (m.X[tip] + r.U[tip, :3]) - (m.X[prev] + r.U[prev, :3])
+        th = np.arctan2(d[1], d[0])
+        rows.append(dict(f=turns * r.lam, tip=x.tolist(), exact=ex.tolist(), err=float(np.abs(x - ex).max() / L),
+                         rot_err=float(abs(np.angle(np.exp(1j * (th - (sweep + rot))))))))
+    return dict(rows=rows, max_err=max(r["err"] for r in rows), max_rot_err=max(r["rot_err"] for r in rows),
+                iterations=[r.iterations for r in res[1:]], dofs=pb.n_dofs, effects=pb.effects,
+                seconds=time.perf_counter() - t0, results=res, problem=pb)
+
+
+# ---------------------------------------------------------------------------------------------------------
 # 45° bend (benchmarks.md §3)
 BEND45_CONTINUUM = np.array([-13.6040, -23.5585, 53.4718])  # [C] Kirchhoff, EA = 1e7, J = 1/6
 BEND45_LITERATURE = np.array([[-14.05, -13.40], [-24.25, -23.42], [53.30, 54.55]])  # Marino 2017 via the paper

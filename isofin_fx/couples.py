@@ -39,7 +39,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .model import patch_triad, smallest_rotation
+from .model import reference_triads, smallest_rotation
 
 
 def _skew(v):
@@ -109,8 +109,8 @@ def end_frame(model, patch, end):
     pt = model.patches[patch]
     if pt.role == "strip":
         raise ValueError(f"patch {patch} is a bending strip, not a member: a rotation term needs a beam end")
-    D = patch_triad(pt.tangents[0])
     i = 0 if end == "start" else -1
+    D = reference_triads(pt)[1][i]  # the triad of the end's frame segment (the patch triad at the start)
     L = smallest_rotation(D[0], pt.tangents[i])
     sign = model.twist_signs(patch)[i]
     nodes = pt.nodes[[0, 1]] if end == "start" else pt.nodes[[-2, -1]]

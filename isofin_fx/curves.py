@@ -15,11 +15,12 @@ import numpy as np
 from scipy.linalg import solve_banded
 
 from .nurbs import (_as_points, _check_int, _check_weights, bezier_extraction, bspline_basis, check_knots,
-                    elements, find_span, greville, nurbs_basis)
+                    elements, find_span, greville, nurbs_basis, reduced_elements, smooth_extraction)
 
 __all__ = [
     "Curve",
     "evaluate",
+    "node_basis",
     "insert_knot",
     "insert_knots",
     "refine",
@@ -65,14 +66,22 @@ class Curve:
         Control points (length unit); ``(n, 2)`` input is padded with ``z = 0``.
     weights : ndarray (n,)
         Control point weights (> 0); ``None`` means all ones (a polynomial B-spline).
+    smooth_knots : ndarray (k,)
+        Interior knots of multiplicity ``p`` (C⁰ joints of the NURBS) at which the *analysis* basis is made
+        C¹ by extraction (:func:`~isofin_fx.nurbs.smooth_extraction`): the control point at each joint is
+        then no degree of freedom but the combination of its two neighbours that makes every field C¹
+        (``R̃ = R Z``).  The geometry must already be C¹ there (checked, 1e-9 of the neighbours' distance).
+        ``None``: none (the basis is the NURBS basis).  :func:`circular_arc` sets them for |sweep| >= π.
 
-    All arrays are stored as read-only float64 copies.  Instances compare by identity.
+    All arrays are stored as read-only float64 copies.  Instances compare by identity.  The model's nodes
+    of a curve are its control points ``points[node_indices]`` (all of them without smooth knots).
     """
 
     degree: int
     knots: np.ndarray
     points: np.ndarray
     weights: Optional[np.ndarray] = None
+    smooth_knots: Optional[np.ndarray] = None
 
     def __post_init__(self):
         points = _as_coordinates(self.points, "control points")
@@ -85,11 +94,64 @@ class Curve:
         object.__setattr__(self, "knots", _readonly(knots))
         object.__setattr__(self, "points", _readonly(points))
         object.__setattr__(self, "weights", _readonly(weights))
+        smooth = np.sort(np.array([] if self.smooth_knots is None else self.smooth_knots, dtype=np.float64).ravel())
+        kept, Z, local, T = np.arange(n), None, None, None
+        if smooth.size:
+            kept, Z = smooth_extraction(knots, self.degree, weights, smooth)
+            # the geometry must be C1 at the joints: the reduced control points reproduce it
+            gap = np.linalg.norm(points - Z @ points[kept], axis=1)
+            j = np.setdiff1d(np.arange(n), kept)
+            scale = np.linalg.norm(points[j + 1] - points[j - 1], axis=1)
+            bad = np.flatnonzero(gap[j] > 1e-9 * scale)
+            if bad.size:
+                k = bad[0]
+                raise ValueError(f"the curve is not C1 at smooth knot {float(smooth[k])!r}: control point {j[k]} "
+                                 f"is {gap[j[k]]:.3e} off the C1 combination of its neighbours")
+            _, first = elements(knots, self.degree)
+            local, T = reduced_elements(first, self.degree, Z)
+        object.__setattr__(self, "smooth_knots", _readonly(smooth))
+        object.__setattr__(self, "_kept", _readonly(kept))
+        object.__setattr__(self, "_Z", Z)
+        object.__setattr__(self, "_reduced", (local, T))
 
     @property
     def n_points(self):
         """Number of control points ``n``."""
         return self.points.shape[0]
+
+    @property
+    def n_nodes(self):
+        """Number of analysis control points (model nodes): ``n_points`` minus the smooth knots."""
+        return self._kept.size
+
+    @property
+    def node_indices(self):
+        """Indices (n_nodes,) of the control points that are model nodes, increasing."""
+        return self._kept
+
+    @property
+    def node_points(self):
+        """The control points that are model nodes, (n_nodes, 3)."""
+        return self.points[self._kept]
+
+    @property
+    def node_matrix(self):
+        """``Z`` (n_points, n_nodes): full control values from nodal ones (None without smooth knots)."""
+        return self._Z
+
+    def with_node_points(self, nodes):
+        """The curve with node positions ``nodes`` (n_nodes, 3) (e.g. a deformed state ``X + U`` of a patch's
+        nodes): same knots, weights and smooth knots; the joint control points follow (``Z nodes``)."""
+        P = _as_coordinates(nodes, "node points")
+        if P.shape != (self.n_nodes, 3):
+            raise ValueError(f"expected {self.n_nodes} node points, got shape {np.shape(nodes)}")
+        return Curve(self.degree, self.knots, P if self._Z is None else self._Z @ P, self.weights, self.smooth_knots)
+
+    def element_nodes(self):
+        """Per element (:func:`~isofin_fx.nurbs.elements`): the nodes active on it (n_el, p + 1), indices
+        into ``node_points``, and ``T`` (n_el, p + 1, p + 1) with ``R̃_e = R_e T_e`` (None without smooth
+        knots: then the nodes are ``first + arange(p + 1)`` and ``T`` the identity)."""
+        return self._reduced
 
     @property
     def n_elements(self):
@@ -102,9 +164,9 @@ def _homogeneous(curve):
     return np.hstack([curve.points * curve.weights[:, None], curve.weights[:, None]])
 
 
-def _from_homogeneous(degree, knots, Pw):
+def _from_homogeneous(degree, knots, Pw, smooth_knots=None):
     """Curve from homogeneous control points ``Pw`` (n, 4)."""
-    return Curve(degree, knots, Pw[:, :3] / Pw[:, 3:], Pw[:, 3])
+    return Curve(degree, knots, Pw[:, :3] / Pw[:, 3:], Pw[:, 3], smooth_knots)
 
 
 def evaluate(curve, u, nder=0):
@@ -129,11 +191,29 @@ def evaluate(curve, u, nder=0):
     return np.einsum("mkj,mjd->mkd", R, local)
 
 
+def node_basis(curve, u, nder=0):
+    """The analysis basis at parameters ``u`` on the curve's nodes (:attr:`Curve.node_points`).
+
+    Returns ``idx`` (m, p + 1), node indices, and ``R`` (m, nder + 1, p + 1), ``R[:, k, j]`` the k-th
+    derivative of the basis function of node ``idx[:, j]``: the NURBS basis (``idx = span - p + j``), or
+    with smooth knots the reduced basis ``R Z``.
+    """
+    p = curve.degree
+    span, R = nurbs_basis(curve.knots, p, curve.weights, u, nder)
+    idx = span[:, None] - p + np.arange(p + 1)
+    local, T = curve.element_nodes()
+    if T is None:
+        return idx, R
+    _, first = elements(curve.knots, p)
+    e = np.searchsorted(first, span - p)
+    return local[e], np.einsum("mkj,mjl->mkl", R, T[e])
+
+
 def insert_knot(curve, u, times=1):
     """Insert the knot ``u`` ``times`` times (Boehm's algorithm, Piegl & Tiller A5.1, homogeneous form).
 
-    The curve and its parametrisation are unchanged.  Raises ValueError if ``u`` is outside the open
-    parameter interval or its multiplicity would exceed the degree.
+    The curve and its parametrisation are unchanged (and so are its smooth knots).  Raises ValueError if
+    ``u`` is outside the open parameter interval or its multiplicity would exceed the degree.
     """
     p, U = curve.degree, curve.knots
     r = _check_int(times, "times", 1)
@@ -162,7 +242,7 @@ def insert_knot(curve, u, times=1):
         Q[k + r - j - s] = Rw[p - j - s]
     L = k - p + r
     Q[L + 1:k - s] = Rw[1:k - s - L]
-    return _from_homogeneous(p, np.concatenate([U[:k + 1], np.full(r, u), U[k + 1:]]), Q)
+    return _from_homogeneous(p, np.concatenate([U[:k + 1], np.full(r, u), U[k + 1:]]), Q, curve.smooth_knots)
 
 
 def insert_knots(curve, new_knots):
@@ -201,7 +281,7 @@ def elevate_degree(curve, times=1):
     gives the same shared control points in exact arithmetic; each control point is taken from the longest
     element in its support, where the inversion is best conditioned (an element much shorter than its
     neighbours amplifies rounding by roughly ``(neighbour / element length)^(p + times)``).  The curve and
-    its parametrisation are unchanged.
+    its parametrisation are unchanged; smooth knots stay smooth knots (multiplicity ``p + times``).
     """
     t = _check_int(times, "times", 1)
     p, U = curve.degree, curve.knots
@@ -220,7 +300,7 @@ def elevate_degree(curve, times=1):
     length = np.repeat(intervals[:, 1] - intervals[:, 0], q + 1)
     order = np.lexsort((-length, idx))  # by control point, longest element first
     _, best = np.unique(idx[order], return_index=True)
-    return _from_homogeneous(q, U_new, local[order[best]])
+    return _from_homogeneous(q, U_new, local[order[best]], curve.smooth_knots)
 
 
 def line(a, b, degree=1, n_elements=1):
@@ -251,16 +331,28 @@ def _unit(v, name):
 
 def circular_arc(center, radius, start_angle, end_angle, degree=2, n_elements=1, normal=(0.0, 0.0, 1.0),
                  x_axis=(1.0, 0.0, 0.0)):
-    """Exact circular arc ``x(theta) = center + radius (cos theta e1 + sin theta e2)``.
+    """Exact circular arc ``x(theta) = center + radius (cos theta e1 + sin theta e2)``, one patch, any sweep
+    ``0 < |sweep| <= 2 pi`` (a full circle is an open patch whose ends coincide).
 
     ``e1 = x_axis / |x_axis|`` and ``e2 = normal x e1`` (``x_axis`` must be perpendicular to ``normal``);
     angles in radians, the arc runs from ``start_angle`` to ``end_angle`` (a negative sweep is clockwise
-    about ``normal``).  Built as one rational quadratic Bézier segment (middle weight ``cos(sweep / 2)``),
-    then elevated to ``degree`` and refined into ``n_elements`` equal parameter spans with single knots, so
-    the basis is ``C^(degree - 1)``.  The parametrisation on ``u in [0, 1]`` is rational, not arc-length.
+    about ``normal``).  The parametrisation on ``u in [0, 1]`` is rational, not arc-length.
 
-    Raises ValueError unless ``0 < |sweep| < pi``; longer arcs need several patches (a repeated interior
-    knot would make the beam basis only C0).
+    * ``|sweep| < pi``: one rational quadratic Bézier segment (middle weight ``cos(sweep / 2)``), elevated to
+      ``degree`` and refined into ``n_elements`` equal parameter spans with single knots: the basis is
+      ``C^(degree - 1)``.
+    * ``|sweep| >= pi``: ``k`` rational quadratic segments of equal angle ``sweep / k <= 120°`` (Piegl &
+      Tiller A7.1 with equal knot spans ``1/k``, weights ``(1, cos(sweep / 2k), 1)``), ``k`` the smallest
+      divisor of ``n_elements`` with ``k >= |sweep| / 120°``; elevated and refined into ``n_elements / k``
+      equal spans per segment.  The segments meet at knots of multiplicity ``degree`` (C⁰ for the NURBS
+      basis; a quadratic spline in homogeneous coordinates on the cone ``x² + y² = w²`` that is C¹ at a
+      joint is one parabola, so no exact single-knot quadratic circle of more than one segment exists).  The
+      geometry is C¹ there (equal spans, symmetric weights), and the joints are the curve's
+      ``smooth_knots``: the analysis basis is the C¹ subspace by extraction (``R̃ = R Z``, one control point
+      per joint eliminated, :func:`~isofin_fx.nurbs.smooth_extraction`), C^(degree - 1) inside segments.
+
+    Raises ValueError for a non-finite or non-positive radius, non-finite angles, a sweep of 0 or beyond
+    2 pi, and ``|sweep| >= pi`` with ``n_elements`` below the number of segments needed.
     """
     center = _as_coordinates(center, "center coordinates")
     if center.ndim != 1:
@@ -269,10 +361,12 @@ def circular_arc(center, radius, start_angle, end_angle, degree=2, n_elements=1,
     if not np.isfinite(radius) or radius <= 0:
         raise ValueError(f"radius must be finite and > 0, got {radius!r}")
     start, end = float(start_angle), float(end_angle)
+    if not (np.isfinite(start) and np.isfinite(end)):
+        raise ValueError(f"arc angles must be finite, got start {start!r} and end {end!r} rad")
     sweep = end - start
-    if not np.isfinite(sweep) or not 0.0 < abs(sweep) < np.pi:
-        raise ValueError(f"arc sweep {sweep!r} rad must satisfy 0 < |sweep| < pi; split longer arcs into "
-                         "several patches")
+    full = 2.0 * np.pi * (1.0 + 4.0 * np.finfo(np.float64).eps)  # 2 pi, and round-off of end - start
+    if not 0.0 < abs(sweep) <= full:
+        raise ValueError(f"arc sweep {sweep!r} rad must satisfy 0 < |sweep| <= 2 pi (a full circle)")
     p = _check_int(degree, "degree", 2)
     n_el = _check_int(n_elements, "n_elements", 1)
     e3 = _unit(normal, "normal")
@@ -280,13 +374,30 @@ def circular_arc(center, radius, start_angle, end_angle, degree=2, n_elements=1,
     if abs(e1 @ e3) > 1e-9:
         raise ValueError("x_axis must be perpendicular to normal")
     e2 = np.cross(e3, e1)
-    angles = np.array([start, 0.5 * (start + end), end])
-    dist = radius * np.array([1.0, 1.0 / np.cos(0.5 * sweep), 1.0])
+    if abs(sweep) < np.pi:
+        angles = np.array([start, 0.5 * (start + end), end])
+        dist = radius * np.array([1.0, 1.0 / np.cos(0.5 * sweep), 1.0])
+        points = center + dist[:, None] * (np.cos(angles)[:, None] * e1 + np.sin(angles)[:, None] * e2)
+        arc = Curve(2, np.repeat([0.0, 1.0], 3), points, [1.0, np.cos(0.5 * sweep), 1.0])
+        if p > 2:
+            arc = elevate_degree(arc, p - 2)
+        return refine(arc, n_el)
+    k_min = int(np.ceil(abs(sweep) / (2.0 * np.pi / 3.0) - 1e-12))
+    k = next((d for d in range(k_min, n_el + 1) if n_el % d == 0), None)
+    if k is None:
+        raise ValueError(f"an arc of sweep {np.degrees(sweep):.6g}° is built of segments of at most 120° with at "
+                         f"least one element each: n_elements must be >= {k_min}, got {n_el}")
+    half = 0.5 * sweep / k
+    angles = start + half * np.arange(2 * k + 1)
+    dist = radius * np.where(np.arange(2 * k + 1) % 2 == 1, 1.0 / np.cos(half), 1.0)
     points = center + dist[:, None] * (np.cos(angles)[:, None] * e1 + np.sin(angles)[:, None] * e2)
-    arc = Curve(2, np.repeat([0.0, 1.0], 3), points, [1.0, np.cos(0.5 * sweep), 1.0])
+    weights = np.where(np.arange(2 * k + 1) % 2 == 1, np.cos(half), 1.0)
+    joints = np.arange(1, k) / k
+    knots = np.concatenate([np.zeros(3), np.repeat(joints, 2), np.ones(3)])
+    arc = Curve(2, knots, points, weights, joints)
     if p > 2:
         arc = elevate_degree(arc, p - 2)
-    return refine(arc, n_el)
+    return refine(arc, n_el // k)
 
 
 def junction_arc(A, J, B):

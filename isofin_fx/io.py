@@ -27,6 +27,7 @@ import scipy.sparse as sp
 from mpi4py import MPI
 
 from . import _dolfinx, nurbs
+from .curves import node_basis
 from .model import ROLES
 
 _XDMF_HEADER = '<?xml version="1.0"?>\n<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>\n'  # as dolfinx writes it
@@ -374,8 +375,7 @@ class Sampler:
             t = np.linspace(0.0, 1.0, per_element + 1)
             u = (spans[:, :1] + (spans[:, 1:] - spans[:, :1]) * t).ravel()
             u = np.concatenate([u[:1], u.reshape(len(spans), -1)[:, 1:].ravel()])
-            span, R = nurbs.nurbs_basis(c.knots, p, c.weights, u, 0)
-            local = span[:, None] - p + np.arange(p + 1)
+            local, R = node_basis(c, u, 0)
             sgn = model.twist_signs(pid)
             k = len(u)
             rows.append(np.repeat(np.arange(n, n + k), p + 1))

@@ -71,7 +71,8 @@ class Material:
 
 @dataclass
 class Patch:
-    """One NURBS patch of the model; ``nodes[i]`` is the model node of control point i."""
+    """One NURBS patch of the model; ``nodes[i]`` is the model node of control point
+    ``curve.node_indices[i]`` (control point i unless the curve has smooth knots)."""
 
     curve: Curve
     nodes: np.ndarray
@@ -81,7 +82,7 @@ class Patch:
     terms: tuple = (True, True, True)  # membrane, bending, torsion
     factor: float = 1.0  # stiffness multiplier (100 for arcs and strips)
     fibre: int = -1  # id of the network fibre a patch belongs to (-1: none)
-    tangents: np.ndarray = None  # (n_cp, 3) unit tangents at the Greville abscissae (computed if not given)
+    tangents: np.ndarray = None  # (n_nodes, 3) unit tangents at the Greville abscissae (computed if not given)
 
     def __post_init__(self):
         if self.tangents is None:
@@ -117,14 +118,17 @@ class Model:
                   factor=1.0, fibre=-1, tol=1e-9):
         """Add a patch; control point i reuses node ``shared[i]`` where given, else gets a new node.
 
-        Returns the patch's node ids (n_cp,).
+        The control points are the curve's nodes (``curve.node_points``: all control points unless the curve
+        has smooth knots, whose joint control points are combinations of their neighbours).  Returns the
+        patch's node ids (curve.n_nodes,).
         """
         if role not in ROLES:
             raise ValueError(f"unknown patch role {role!r}; expected one of {ROLES}")
         if not isinstance(curve, Curve):
             raise ValueError("curve must be an isofin_fx.curves.Curve")
         shared = dict(shared or {})
-        n = curve.n_points
+        n = curve.n_nodes
+        points = curve.node_points
         dirs = _control_point_tangents(curve)
         nodes = np.full(n, -1, dtype=np.int64)
         for i, node in shared.items():
@@ -132,13 +136,13 @@ class Model:
                 raise ValueError(f"shared control point index {i} out of range for {n} control points")
             if not (0 <= node < self.n_nodes):
                 raise ValueError(f"shared node {node} does not exist (model has {self.n_nodes} nodes)")
-            gap = np.linalg.norm(self.X[node] - curve.points[i])
-            scale = max(1.0, np.abs(curve.points).max())
+            gap = np.linalg.norm(self.X[node] - points[i])
+            scale = max(1.0, np.abs(points).max())
             if gap > tol * scale:
                 raise ValueError(f"control point {i} is {gap:.3e} away from shared node {node}")
             nodes[i] = node
         free = np.flatnonzero(nodes < 0)
-        nodes[free] = self._new_nodes(curve.points[free], dirs[free])
+        nodes[free] = self._new_nodes(points[free], dirs[free])
         self.patches.append(Patch(curve, nodes, section, material, role, tuple(terms), factor, fibre, dirs))
         return nodes
 
@@ -206,8 +210,8 @@ class Model:
 
 
 def _control_point_tangents(curve):
-    """Unit tangent of a curve at the Greville abscissa of each control point, (n, 3)."""
-    u = nurbs.greville(curve.knots, curve.degree)
+    """Unit tangent of a curve at the Greville abscissa of each node (control point), (n_nodes, 3)."""
+    u = nurbs.greville(curve.knots, curve.degree)[curve.node_indices]
     d = evaluate(curve, u, nder=1)[:, 1]
     n = np.linalg.norm(d, axis=1, keepdims=True)
     if np.any(n <= 1e-14 * max(1.0, np.abs(curve.points).max())):
@@ -237,6 +241,29 @@ def smallest_rotation(u, v):
     skew -= np.swapaxes(skew, -1, -2)
     return (d[..., None, None] * np.eye(3) + skew
             + np.einsum("...i,...j->...ij", c, c) / (1.0 + d)[..., None, None])
+
+
+def reference_triads(patch):
+    """Triads of a patch's frame segments: the start parameters ``u0`` (k,) and triads ``D`` (k, 3, 3) (rows
+    T, D2, D3) of the segments between the curve's smooth knots (one segment without them).
+
+    The first is the patch triad of the start tangent (:func:`patch_triad`); each next one is the previous
+    carried to the tangent at the smooth knot by the smallest rotation.  A reference frame is the
+    segment's triad carried by the smallest rotation from its start tangent (formulation.md §1.3, per
+    segment): continuous across the knots, and defined for a patch that turns by 180° or more as long as
+    each segment turns by less (a long circular arc: segments of at most 120°).  For a plane curve it is
+    the rotation about the plane's normal by the turning angle."""
+    c = patch.curve
+    D = patch_triad(patch.tangents[0])
+    if c.smooth_knots.size == 0:
+        return c.knots[:1].copy(), D[None]
+    T = evaluate(c, c.smooth_knots, nder=1)[:, 1]
+    T /= np.linalg.norm(T, axis=1, keepdims=True)
+    out = [D]
+    for t in T:
+        L = smallest_rotation(out[-1][0], t)
+        out.append(np.stack([t, L @ out[-1][1], L @ out[-1][2]]))
+    return np.concatenate([c.knots[:1], c.smooth_knots]), np.array(out)
 
 
 @dataclass
@@ -269,14 +296,21 @@ def _patch_topology(model, index, cache):
     intervals, first, C = cache[key]
     local = first[:, None] + np.arange(p + 1)
     n_el = len(intervals)
+    nodes, T = c.element_nodes()  # reduced basis R T on the nodes (smooth knots), else R on first + j
+    smooth = np.full(n_el, T is not None)
+    if T is None:
+        nodes, T = local, np.zeros((0, p + 1, p + 1))  # T: one row per element of smooth
+    u0, D = reference_triads(pt)
+    segment = np.searchsorted(u0, intervals[:, 0], side="right") - 1
     E, G = pt.material.E * pt.factor, pt.material.G * pt.factor
     s = pt.section
     mem, ben, tor = pt.terms
     coef = np.array([E * s.A * mem, E * s.I3 * ben, E * s.I2 * ben, G * s.J * tor])
     sg = model.twist_signs(index)
     return dict(C=C, intervals=intervals, w=c.weights[local],
-                Xe=c.points[local], D0=np.broadcast_to(pt.tangents[0], (n_el, 3)),  # start tangent (Greville 0)
-                cells=pt.nodes[local], sign=sg[local], coef=np.tile(coef, (n_el, 1)),
+                Xe=c.points[local], D=D[segment],  # frame segment's triad (the patch's start triad, Greville 0)
+                T=T, smooth=smooth,
+                cells=pt.nodes[nodes], sign=sg[nodes], coef=np.tile(coef, (n_el, 1)),
                 patch=np.full(n_el, index), role=np.full(n_el, ROLES.index(pt.role)))
 
 
@@ -285,7 +319,9 @@ def element_groups(model, n_gauss=None):
 
     The per-patch work is topological (extraction operators, intervals); bases, frames and curvatures are
     computed for a whole group at once.  Frames: the patch triad of the start tangent (:func:`patch_triad`)
-    rotated to each Gauss point's tangent by the smallest rotation."""
+    rotated to each Gauss point's tangent by the smallest rotation (per frame segment, :func:`reference_triads`,
+    for curves with smooth knots).  The reference geometry (X', X'') comes from the full NURBS basis; the
+    basis R of the element's nodes is then reduced (``R T``) on elements at smooth knots."""
     if not model.patches:
         raise ValueError("the model has no patches")
     if n_gauss is not None and int(n_gauss) < 1:
@@ -301,13 +337,16 @@ def element_groups(model, n_gauss=None):
         R = nurbs.element_basis(d["C"], d["w"], d["intervals"], xg, nder=2)  # (n_el, ng, 3, p+1)
         A1 = np.einsum("egj,ejk->egk", R[:, :, 1], d["Xe"])
         A11 = np.einsum("egj,ejk->egk", R[:, :, 2], d["Xe"])
+        sm = np.flatnonzero(d["smooth"])
+        if sm.size:
+            R[sm] = np.einsum("egkj,ejl->egkl", R[sm], d["T"])
         nA = np.linalg.norm(A1, axis=-1)
         bad = np.flatnonzero((nA <= 1e-14 * np.maximum(1.0, np.abs(d["Xe"]).max(axis=(1, 2)))[:, None]).any(axis=1))
         if bad.size:
             raise ValueError(f"patch {d['patch'][bad[0]]} has a degenerate parametrisation (|X'| = 0 at a "
                              "Gauss point)")
         T = A1 / nA[..., None]
-        D = patch_triad(d["D0"])  # (n_el, 3, 3)
+        D = d["D"]  # (n_el, 3, 3)
         L = smallest_rotation(np.broadcast_to(D[:, None, 0], T.shape), T)
         A2 = np.einsum("egij,ej->egi", L, D[:, 1])
         A3 = np.einsum("egij,ej->egi", L, D[:, 2])

@@ -27,6 +27,8 @@ __all__ = [
     "elements",
     "bezier_extraction",
     "element_basis",
+    "smooth_extraction",
+    "reduced_elements",
     "gauss_legendre",
 ]
 
@@ -418,6 +420,97 @@ def element_basis(C, weights, intervals, xhat, nder=2):
     N = np.einsum("eij,gkj->egki", C, B)
     N *= (1.0 / h)[:, None, None, None] ** np.arange(nder + 1)[None, None, :, None]
     return _rational(N, weights[:, None, None, :])
+
+
+def smooth_extraction(knots, degree, weights, joints):
+    """Extraction of the C¹ subspace of a NURBS basis with C⁰ knots.
+
+    At an interior knot ``u*`` of multiplicity ``p`` (a C⁰ joint) one basis function, that of control
+    point ``j``, interpolates.  A field ``f = sum_i R_i f_i`` has the one-sided derivatives
+    ``p (w_{j-1} / w_j) (f_j - f_{j-1}) / h_L`` and ``p (w_{j+1} / w_j) (f_{j+1} - f_j) / h_R`` there (``h_L``,
+    ``h_R`` the adjacent knot spans), so it is C¹ exactly when
+
+        f_j = a f_{j-1} + b f_{j+1},   a = α / (α + β),  b = β / (α + β),  α = w_{j-1} / h_L,  β = w_{j+1} / h_R.
+
+    Eliminating ``f_j`` at every joint leaves the reduced basis ``R̃ = R Z``: C¹ across the joints, as
+    smooth as ``R`` elsewhere, a partition of unity (the rows of ``Z`` sum to 1).
+
+    Parameters
+    ----------
+    knots, degree, weights :
+        The NURBS basis (open knot vector, degree ``p >= 2``, weights (n,) > 0).
+    joints : array_like (k,)
+        Interior knot values, each of multiplicity exactly ``p``.
+
+    Returns
+    -------
+    kept : ndarray (n - k,) int
+        Control points that stay degrees of freedom (all but the joints' ``j``), increasing.
+    Z : ndarray (n, n - k)
+        ``f_full = Z f_reduced``; row ``kept[r]`` is the unit vector ``r``, row ``j`` holds ``a`` and ``b``.
+    """
+    U = check_knots(knots, degree)
+    p = int(degree)
+    n = U.size - p - 1
+    w = _check_weights(weights, (n,))
+    joints = np.asarray(joints, dtype=np.float64)
+    if joints.ndim != 1:
+        raise ValueError(f"smooth joints must be a 1-D array of knot values, got shape {joints.shape}")
+    if joints.size and p < 2:
+        raise ValueError(f"a C1 joint needs degree >= 2, got degree {p}")
+    if np.unique(joints).size != joints.size:
+        raise ValueError(f"smooth joints repeat a knot value: {joints.tolist()}")
+    rows = np.arange(n)
+    Z = np.eye(n)
+    gone = []
+    for u in np.sort(joints):
+        if not (np.isfinite(u) and U[p] < u < U[n]):
+            raise ValueError(f"smooth joint {float(u)!r} is not an interior knot value")
+        at = np.flatnonzero(U == u)
+        if at.size != p:
+            raise ValueError(f"smooth joint {float(u)!r} must be a knot of multiplicity p = {p}, "
+                             f"found multiplicity {at.size}")
+        j = int(at[0]) - 1
+        alpha = w[j - 1] / (U[at[0]] - U[at[0] - 1])
+        beta = w[j + 1] / (U[at[-1] + 1] - U[at[-1]])
+        Z[j, j] = 0.0
+        Z[j, j - 1], Z[j, j + 1] = alpha / (alpha + beta), beta / (alpha + beta)
+        gone.append(j)
+    kept = np.setdiff1d(rows, gone)
+    return kept, Z[:, kept]
+
+
+def reduced_elements(first, degree, Z):
+    """Element connectivity and local extraction of a reduced basis ``R̃ = R Z`` (:func:`smooth_extraction`).
+
+    Parameters
+    ----------
+    first : array_like (n_el,) int
+        First active control point of every element (:func:`elements`).
+    degree : int
+    Z : ndarray (n, n_red)
+
+    Returns
+    -------
+    local : ndarray (n_el, p + 1) int
+        The reduced basis functions active on each element (columns of ``Z``), increasing.
+    T : ndarray (n_el, p + 1, p + 1)
+        ``R̃_e = R_e T_e`` (``R_e`` the element's ``p + 1`` full basis functions); the identity away from joints.
+
+    Raises ValueError if an element would need more than ``p + 1`` reduced functions (joints closer than
+    one element apart cannot occur for degree >= 2).
+    """
+    first = np.asarray(first, dtype=np.int64)
+    p1 = int(degree) + 1
+    local = np.empty((first.size, p1), dtype=np.int64)
+    T = np.empty((first.size, p1, p1))
+    for e, f in enumerate(first):
+        sub = Z[f:f + p1]
+        cols = np.flatnonzero(np.any(sub != 0.0, axis=0))
+        if cols.size != p1:
+            raise ValueError(f"element {e} touches {cols.size} reduced basis functions, expected {p1}")
+        local[e], T[e] = cols, sub[:, cols]
+    return local, T
 
 
 def gauss_legendre(n):

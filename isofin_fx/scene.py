@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .couples import EndCouple, end_frame, end_hold
-from .nurbs import nurbs_basis
+from .curves import node_basis
 
 EFFECTS = {"planar": (0, 1), "torsion-free": (0, 1, 2), "spatial": (0, 1, 2, 3), "cable": (0, 1, 2)}
 _COMP = {"x": 0, "y": 1, "z": 2, "twist": 3, "ux": 0, "uy": 1, "uz": 2}
@@ -128,8 +128,8 @@ class Scene:
             raise ValueError(f"load parameter u = {u} lies outside patch {patch}'s parameter range [{lo}, {hi}]")
         F = _values(force, 3, "point force")
         T = _values(torque, 1, "point torque")[0]
-        span, R = nurbs_basis(c.knots, c.degree, c.weights, np.array([float(u)]))
-        idx = span[0] - c.degree + np.arange(c.degree + 1)
+        local, R = node_basis(c, np.array([float(u)]))
+        idx = local[0]
         sign = self.model.twist_signs(patch)[idx]
         self.point_loads.append((pt.nodes[idx].copy(), np.column_stack([np.outer(R[0, 0], F), R[0, 0] * sign * T])))
 

@@ -226,12 +226,14 @@ def test_circular_arc_exact(degree, n_elements):
 
 
 def test_circular_arc_rejects():
-    with pytest.raises(ValueError, match="split longer arcs"):
-        circular_arc([0, 0, 0], 1.0, 0.0, np.pi)
-    with pytest.raises(ValueError, match="split longer arcs"):
-        circular_arc([0, 0, 0], 1.0, 0.0, -3.5)
-    with pytest.raises(ValueError, match="split longer arcs"):
+    with pytest.raises(ValueError, match=r"0 < \|sweep\| <= 2 pi"):
+        circular_arc([0, 0, 0], 1.0, 0.0, 2 * np.pi + 1e-9)
+    with pytest.raises(ValueError, match=r"0 < \|sweep\| <= 2 pi"):
+        circular_arc([0, 0, 0], 1.0, 0.0, -7.0)
+    with pytest.raises(ValueError, match=r"0 < \|sweep\| <= 2 pi"):
         circular_arc([0, 0, 0], 1.0, 1.0, 1.0)
+    with pytest.raises(ValueError, match="n_elements must be >= 2"):  # pi and more: segments of <= 120°
+        circular_arc([0, 0, 0], 1.0, 0.0, np.pi)
     with pytest.raises(ValueError, match="radius must be finite and > 0"):
         circular_arc([0, 0, 0], 0.0, 0.0, 1.0)
     with pytest.raises(ValueError, match="perpendicular"):
