@@ -143,7 +143,7 @@ def run_mainspring(n_steps=8, options=None, n_gauss=None, writer=None, **kw):
 
 
 # ---------------------------------------------------------------------------------------------------------
-# unrolling a long circular arc (docs/beams.md §8)
+# unrolling a long circular arc (docs/beams.md §7)
 def unroll_exact(f, L, sweep, EI, EA):
     """Exact tip (x, y) and tip rotation of this model's arc of length L and sweep ``sweep`` (radians,
     counter-clockwise, clamped at the origin with tangent +x) under the end moment M = −f·EI·sweep/L.
