@@ -344,7 +344,7 @@ def build_model(network, radius=None, E=1e6, nu=0.2, degree=5, h=0.025, trim_fac
         if node_map[a] >= 0:
             shared[0] = int(node_map[a])
         if node_map[b] >= 0:
-            shared[curve.n_points - 1] = int(node_map[b])
+            shared[curve.n_nodes - 1] = int(node_map[b])
         nodes = model.add_patch(curve, section, material, role="fibre", shared=shared, fibre=i)
         fibre_patch[i] = len(model.patches) - 1
         fibre_ends[i] = nodes[0], nodes[-1]

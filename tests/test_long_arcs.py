@@ -259,3 +259,18 @@ def test_ring_sampler_and_point_load():
     local, R = node_basis(c, [u])
     assert np.array_equal(idx, nodes[local[0]])
     assert np.abs(F[:, 0] - R[0, 0]).max() <= 1e-15
+
+
+def test_ring_run_writes_xdmf(tmp_path):
+    """A one-patch ring unrolled with a RunWriter: XDMF/CSV of every step; the sampled deformed points of the
+    last step lie on the straight line within 1e-5 L (p = 4, 16 elements in 4 segments: measured 8e-7)."""
+    from isofin_fx.report import RunWriter
+
+    s = B.unroll_scene(sweep=2 * np.pi, degree=4, n_elements=16)
+    pb = Problem(s)
+    writer = RunWriter(tmp_path, "ring")
+    res = solve(pb, n_steps=4, callback=writer, history=writer.start(pb))
+    assert (tmp_path / "ring.xdmf").is_file() and (tmp_path / "ring.csv").is_file()
+    assert len((tmp_path / "ring.csv").read_text().splitlines()) == 1 + len(res)
+    x = writer._smp.points + writer._smp.displacement(res[-1].U)
+    assert np.abs(x[:, 1]).max() <= 1e-5 and np.abs(x[:, 0].max() - 1.0) <= 1e-5
