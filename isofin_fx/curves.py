@@ -4,7 +4,9 @@ A :class:`Curve` is ``x(u) = sum_i R_i(u) P_i`` with the rational basis ``R_i = 
 open knot vector.  Coordinates are in the caller's length unit; the parameter ``u`` is dimensionless and
 spans ``[knots[p], knots[n]]`` (``[0, 1]`` for every constructor here).  Refinement (knot insertion, degree
 elevation) works on the homogeneous control points ``(w P, w)`` and never changes the curve or its
-parametrisation.
+parametrisation.  A curve's ``smooth_knots`` (C⁰ knots where the geometry is C¹, e.g. the joints of a circular
+arc of 180° or more) make its analysis basis C¹ by extraction: the model's nodes are ``node_points`` and
+the basis on them is :func:`node_basis`.
 """
 
 from dataclasses import dataclass
