@@ -47,11 +47,15 @@ appendix length scales ``lengths.network_length_scales``, times; the same for th
 values beside them).
 
 Run it with ``python demos/demo_network_biaxial.py --out out/network_biaxial`` (``make demo``);
-``--steps 10 --max-strain 0.05`` for a quick look.  ``--restart`` continues every run from its checkpoint in
+``--steps 10 --max-strain 0.05`` for a quick look.  The six runs go ``--processes`` at a time (default 2,
+one thread each; their progress lines are prefixed by network and kind).  ``--restart`` continues every run from its checkpoint in
 ``--out`` (an interrupted run; a finished one is replayed, which only re-evaluates its steps); runs without
 one start afresh.
 """
 import argparse
+import multiprocessing
+import os
+import sys
 import time
 from pathlib import Path
 
@@ -71,126 +75,166 @@ PAPER = dict(transition_straight=0.05, transition_undulated=0.04, softening_x=0.
 """Paper §3.3: membrane-dominated from 5 % (straight) and 4 % (undulated); σ_x −14 %, σ_y −18 %."""
 AT = (0.1, 0.2, 0.5)
 
-parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-parser.add_argument("--out", default="out/network_biaxial", help="output directory")
-parser.add_argument("--network", nargs="+", default=["generated"],
-                    help="'generated' (default), 'reference' (Case1-3 in ../shared) or network files")
-parser.add_argument("--steps", type=int, default=100, help="load increments")
-parser.add_argument("--max-strain", type=float, default=0.5)
-parser.add_argument("--radius", type=float, default=1e-3, help="fibre radius")
-parser.add_argument("--amplitude", type=float, default=0.025, help="undulation amplitude")
-parser.add_argument("--undulation", default="relative", choices=["absolute", "relative"],
-                    help="amplitude in box units, or relative to each fibre's trimmed chord")
-parser.add_argument("--arc-factor", type=float, default=100.0, help="junction arc stiffness / fibre stiffness")
-parser.add_argument("--xdmf-every", type=int, default=1, help="write every k-th step to XDMF")
-parser.add_argument("--restart", action="store_true",
-                    help="continue (or replay, if finished) each run from its checkpoint in --out")
-args = parser.parse_args()
-
-paths = []
-for item in args.network:
-    if item == "generated":
-        paths += [REPO / "meshes" / f"voronoi60_seed{s}.npz" for s in (1, 2, 3)]
-    elif item == "reference":
-        if not REFERENCE.is_dir():
-            parser.error(f"--network reference: {REFERENCE} does not exist (the reference networks are optional)")
-        paths += [REFERENCE / f"Case{k}.mat" for k in (1, 2, 3)]
-    else:
-        paths.append(Path(item))
-for p in paths:
-    if not p.is_file():
-        parser.error(f"network file {p} not found")
-
-out = Path(args.out)
-undulation = Undulation(args.amplitude, relative=args.undulation == "relative", seed=1)
-grid = np.linspace(0.0, args.max_strain, args.steps + 1)[1:]
 QUANTITIES = ("sigma_x1_x_over_E", "sigma_y1_y_over_E", "frac_membrane", "frac_bending", "frac_torsion")
-curves = {"straight": [], "undulated": []}
-networks = {}
-t_all, c_all = time.perf_counter(), time.process_time()
-for path in paths:
+
+
+def simulate(path, kind, args):
+    """One run: the network file ``path``, straight or undulated (``kind``); returns its curves on the
+    common strain grid (NaN beyond the last converged step) and its summary entry."""
+    t0, c0 = time.perf_counter(), time.process_time()
     net = load_mat(path) if path.suffix == ".mat" else load(path)
-    entry = dict(file=str(path), fibres=net.n_fibres, connectivity=net.connectivity())
-    for kind, und in (("straight", None), ("undulated", undulation)):
-        t0, c0 = time.perf_counter(), time.process_time()
-        nm = build_model(net, radius=args.radius, undulation=und, arc_factor=args.arc_factor)
-        print(f"\n=== {path.stem} {kind}: {nm.counts['n_fibres']} fibres, {nm.counts['arcs']} arcs, "
-              f"{nm.counts['strips']} strips", flush=True)
-        run = run_box_test(nm, "BIAX", args.max_strain, args.steps, out / path.stem / kind, name="biaxial",
-                           options=NewtonOptions.for_networks(), xdmf_every=args.xdmf_every,
-                           restart=args.restart and (out / path.stem / kind / "biaxial.checkpoint" / "run.json").exists())
-        s = run.summary
-        strain = run.column("strain")
-        # on the common strain grid (NaN beyond the last converged step)
-        curves[kind].append({q: np.interp(grid, strain, run.column(q), right=np.nan) for q in QUANTITIES})
-        smp = Sampler(nm.model)
-        disp = smp.displacement(run.results[-1].U)
-        render_fibres(smp.points + disp, smp.segments, np.linalg.norm(disp, axis=1),
-                      out / path.stem / kind / "deformed.png", scalar_label="|u|",
-                      title=f"{path.stem} {kind}: biaxial, strain {100 * strain[-1]:.1f} %")
-        entry[kind] = dict(
-            final_strain=s["final_strain"], error=s["error"], n_dofs=s["n_dofs"],
-            newton_iterations=s["newton_iterations"], transition_strain=s.get("transition_strain"),
-            transition_strain_nobridge=s.get("transition_strain_nobridge"),
-            sigma_x_over_E=s.get("sigma_x1_x_over_E"), sigma_y_over_E=s.get("sigma_y1_y_over_E"),
-            fractions_at=s.get("fractions_at"), bridges=len(s["bridges"]),
-            max_bridge2_share=dict(x=s.get("max_bridge2_share_x1_x"), y=s.get("max_bridge2_share_y1_y")),
-            lengths=network_length_scales(nm),
-            wall_time=time.perf_counter() - t0, cpu_time=time.process_time() - c0)
-        print(f"--- {path.stem} {kind}: strain {s['final_strain']:.3f} in {s['n_steps_converged']} steps, "
-              f"{s['newton_iterations']} Newton iterations, wall {entry[kind]['wall_time']:.1f} s, "
-              f"CPU {entry[kind]['cpu_time']:.1f} s; membrane-dominated from {s.get('transition_strain')}",
-              flush=True)
-    networks[path.stem] = entry
+    und = Undulation(args.amplitude, relative=args.undulation == "relative", seed=1) if kind == "undulated" else None
+    nm = build_model(net, radius=args.radius, undulation=und, arc_factor=args.arc_factor)
+    print(f"=== {path.stem} {kind}: {nm.counts['n_fibres']} fibres, {nm.counts['arcs']} arcs, "
+          f"{nm.counts['strips']} strips", flush=True)
+    out = Path(args.out) / path.stem / kind
+    run = run_box_test(nm, "BIAX", args.max_strain, args.steps, out, name="biaxial",
+                       options=NewtonOptions.for_networks(), xdmf_every=args.xdmf_every,
+                       stream=_Prefixed(f"{path.stem}/{kind} "),
+                       restart=args.restart and (out / "biaxial.checkpoint" / "run.json").exists())
+    s = run.summary
+    strain = run.column("strain")
+    grid = np.linspace(0.0, args.max_strain, args.steps + 1)[1:]
+    curve = {q: np.interp(grid, strain, run.column(q), right=np.nan) for q in QUANTITIES}
+    smp = Sampler(nm.model)
+    disp = smp.displacement(run.results[-1].U)
+    render_fibres(smp.points + disp, smp.segments, np.linalg.norm(disp, axis=1), out / "deformed.png",
+                  scalar_label="|u|", title=f"{path.stem} {kind}: biaxial, strain {100 * strain[-1]:.1f} %")
+    entry = dict(
+        fibres=net.n_fibres, connectivity=net.connectivity(), final_strain=s["final_strain"], error=s["error"], n_dofs=s["n_dofs"],
+        newton_iterations=s["newton_iterations"], factorisations=int(sum(run.column("factorisations"))),
+        snaps=int(sum(run.column("snap"))), transition_strain=s.get("transition_strain"),
+        transition_strain_nobridge=s.get("transition_strain_nobridge"),
+        sigma_x_over_E=s.get("sigma_x1_x_over_E"), sigma_y_over_E=s.get("sigma_y1_y_over_E"),
+        fractions_at=s.get("fractions_at"), bridges=len(s["bridges"]),
+        max_bridge2_share=dict(x=s.get("max_bridge2_share_x1_x"), y=s.get("max_bridge2_share_y1_y")),
+        max_balance=float(max(run.column("balance_rel"))), lengths=network_length_scales(nm),
+        wall_time=time.perf_counter() - t0, cpu_time=time.process_time() - c0)
+    print(f"--- {path.stem} {kind}: strain {s['final_strain']:.3f} in {s['n_steps_converged']} steps, "
+          f"{s['newton_iterations']} Newton iterations, wall {entry['wall_time']:.1f} s, CPU "
+          f"{entry['cpu_time']:.1f} s; membrane-dominated from {s.get('transition_strain')}", flush=True)
+    return curve, entry
 
 
-def compare(st, un):
-    """Softening σ_und/σ_str (x, y) and anisotropy σ_y/σ_x of straight and undulated curves at AT."""
-    out = {}
-    for a in AT:
-        k = int(np.searchsorted(grid, a - 1e-12))
-        if k >= len(grid) or not np.isfinite(st["sigma_x1_x_over_E"][k] * un["sigma_x1_x_over_E"][k]):
-            continue
-        out[f"{round(100 * a)}%"] = dict(
-            softening_x=un["sigma_x1_x_over_E"][k] / st["sigma_x1_x_over_E"][k],
-            softening_y=un["sigma_y1_y_over_E"][k] / st["sigma_y1_y_over_E"][k],
-            anisotropy_straight=st["sigma_y1_y_over_E"][k] / st["sigma_x1_x_over_E"][k],
-            anisotropy_undulated=un["sigma_y1_y_over_E"][k] / un["sigma_x1_x_over_E"][k])
-    return out
+def _simulate(job):
+    return simulate(*job)
 
 
-for name, st, un in zip(networks, curves["straight"], curves["undulated"]):
-    networks[name]["compare"] = compare(st, un)
-bands = {kind: {q: np.stack([c[q] for c in runs]) for q in QUANTITIES} for kind, runs in curves.items()}
-mean = {kind: {q: v.mean(axis=0) for q, v in b.items()} for kind, b in bands.items()}
-summary = dict(
-    networks=networks, paper=PAPER, undulation=dict(amplitude=args.amplitude, mode=args.undulation),
-    radius=args.radius, arc_factor=args.arc_factor, steps=args.steps, max_strain=args.max_strain,
-    mean=dict(compare=compare(mean["straight"], mean["undulated"]),
-              **{f"transition_{kind}": transition_strain(grid, m["frac_membrane"]) for kind, m in mean.items()}),
-    wall_time=time.perf_counter() - t_all, cpu_time=time.process_time() - c_all)
-write_json(out / "summary.json", summary)
+class _Prefixed:
+    """stdout with every line prefixed (the progress lines of runs that go at the same time)."""
+
+    def __init__(self, prefix):
+        self.prefix, self.line = prefix, ""
+
+    def write(self, text):
+        *lines, self.line = (self.line + text).split("\n")
+        sys.stdout.write("".join(f"{self.prefix}{line}\n" for line in lines))
+
+    def flush(self):
+        sys.stdout.flush()
 
 
-def band(kind, q):
-    v = bands[kind][q]
-    return 100 * grid, v.mean(axis=0), v.min(axis=0), v.max(axis=0)
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--out", default="out/network_biaxial", help="output directory")
+    parser.add_argument("--network", nargs="+", default=["generated"],
+                        help="'generated' (default), 'reference' (Case1-3 in ../shared) or network files")
+    parser.add_argument("--steps", type=int, default=100, help="load increments")
+    parser.add_argument("--max-strain", type=float, default=0.5)
+    parser.add_argument("--radius", type=float, default=1e-3, help="fibre radius")
+    parser.add_argument("--amplitude", type=float, default=0.025, help="undulation amplitude")
+    parser.add_argument("--undulation", default="relative", choices=["absolute", "relative"],
+                        help="amplitude in box units, or relative to each fibre's trimmed chord")
+    parser.add_argument("--arc-factor", type=float, default=100.0, help="junction arc stiffness / fibre stiffness")
+    parser.add_argument("--xdmf-every", type=int, default=1, help="write every k-th step to XDMF")
+    parser.add_argument("--restart", action="store_true",
+                        help="continue (or replay, if finished) each run from its checkpoint in --out")
+    parser.add_argument("--processes", type=int, default=min(2, os.cpu_count() or 1),
+                        help="runs at a time, each in its own process with one thread (default: 2, or 1 on one core)")
+    args = parser.parse_args()
+    if args.processes < 1:
+        parser.error(f"--processes must be >= 1, got {args.processes}")
+
+    paths = []
+    for item in args.network:
+        if item == "generated":
+            paths += [REPO / "meshes" / f"voronoi60_seed{s}.npz" for s in (1, 2, 3)]
+        elif item == "reference":
+            if not REFERENCE.is_dir():
+                parser.error(f"--network reference: {REFERENCE} does not exist (the reference networks are optional)")
+            paths += [REFERENCE / f"Case{k}.mat" for k in (1, 2, 3)]
+        else:
+            paths.append(Path(item))
+    for p in paths:
+        if not p.is_file():
+            parser.error(f"network file {p} not found")
+
+    out = Path(args.out)
+    grid = np.linspace(0.0, args.max_strain, args.steps + 1)[1:]
+    t_all = time.perf_counter()
+    jobs = [(p, kind, args) for p in paths for kind in ("straight", "undulated")]
+    if args.processes == 1:
+        done = [simulate(*job) for job in jobs]
+    else:  # fresh interpreters ("spawn"), one numba thread each: the runs share the cores
+        os.environ["NUMBA_NUM_THREADS"] = os.environ["OMP_NUM_THREADS"] = "1"
+        with multiprocessing.get_context("spawn").Pool(args.processes) as pool:
+            done = pool.map(_simulate, jobs, chunksize=1)
+    curves = {"straight": [], "undulated": []}
+    networks = {}
+    for (path, kind, _), (curve, entry) in zip(jobs, done):
+        curves[kind].append(curve)
+        networks.setdefault(path.stem, dict(file=str(path)))[kind] = entry
+
+    def compare(st, un):
+        """Softening σ_und/σ_str (x, y) and anisotropy σ_y/σ_x of straight and undulated curves at AT."""
+        res = {}
+        for a in AT:
+            k = int(np.searchsorted(grid, a - 1e-12))
+            if k >= len(grid) or not np.isfinite(st["sigma_x1_x_over_E"][k] * un["sigma_x1_x_over_E"][k]):
+                continue
+            res[f"{round(100 * a)}%"] = dict(
+                softening_x=un["sigma_x1_x_over_E"][k] / st["sigma_x1_x_over_E"][k],
+                softening_y=un["sigma_y1_y_over_E"][k] / st["sigma_y1_y_over_E"][k],
+                anisotropy_straight=st["sigma_y1_y_over_E"][k] / st["sigma_x1_x_over_E"][k],
+                anisotropy_undulated=un["sigma_y1_y_over_E"][k] / un["sigma_x1_x_over_E"][k])
+        return res
+
+    for name, st, un in zip(networks, curves["straight"], curves["undulated"]):
+        networks[name]["compare"] = compare(st, un)
+    bands = {kind: {q: np.stack([c[q] for c in runs]) for q in QUANTITIES} for kind, runs in curves.items()}
+    mean = {kind: {q: v.mean(axis=0) for q, v in b.items()} for kind, b in bands.items()}
+    summary = dict(
+        networks=networks, paper=PAPER, undulation=dict(amplitude=args.amplitude, mode=args.undulation),
+        radius=args.radius, arc_factor=args.arc_factor, steps=args.steps, max_strain=args.max_strain,
+        mean=dict(compare=compare(mean["straight"], mean["undulated"]),
+                  **{f"transition_{kind}": transition_strain(grid, m["frac_membrane"]) for kind, m in mean.items()}),
+        wall_time=time.perf_counter() - t_all,
+        cpu_time=sum(e[k]["cpu_time"] for e in networks.values() for k in ("straight", "undulated")))
+    write_json(out / "summary.json", summary)
 
 
-panels = [dict(title=f"energy fractions, {kind} (fibres only)", xlabel="strain [%]", ylabel="fraction",
-               curves={t: band(kind, f"frac_{t}") for t in ("membrane", "bending", "torsion")})
-          for kind in ("straight", "undulated")]
-panels += [dict(title=f"σ_{c}/E", xlabel="strain [%]", ylabel=f"σ_{c}/E",
-                curves={kind: band(kind, q) for kind in ("straight", "undulated")})
-           for c, q in (("x", "sigma_x1_x_over_E"), ("y", "sigma_y1_y_over_E"))]
-plot_bands(panels, out / "fig9.png", title=f"biaxial extension, {len(paths)} networks: mean and range")
+    def band(kind, q):
+        v = bands[kind][q]
+        return 100 * grid, v.mean(axis=0), v.min(axis=0), v.max(axis=0)
 
-print(f"\n{'':24s}{'straight':>12s}{'undulated':>12s}   paper 5 % / 4 %")
-for name, e in networks.items():
-    print(f"{name + ' transition':24s}" + "".join(f"{e[k]['transition_strain'] or np.nan:12.4f}"
-                                                  for k in ("straight", "undulated")))
-print(f"{'mean curves transition':24s}{summary['mean']['transition_straight'] or np.nan:12.4f}"
-      f"{summary['mean']['transition_undulated'] or np.nan:12.4f}")
-print("softening σ_und/σ_str of the mean curves (paper: x 0.86, y 0.82):",
-      {k: (round(v["softening_x"], 3), round(v["softening_y"], 3)) for k, v in summary["mean"]["compare"].items()})
-print(f"{2 * len(paths)} runs: wall {summary['wall_time']:.0f} s, CPU {summary['cpu_time']:.0f} s; written to {out}")
+    panels = [dict(title=f"energy fractions, {kind} (fibres only)", xlabel="strain [%]", ylabel="fraction",
+                   curves={t: band(kind, f"frac_{t}") for t in ("membrane", "bending", "torsion")})
+              for kind in ("straight", "undulated")]
+    panels += [dict(title=f"σ_{c}/E", xlabel="strain [%]", ylabel=f"σ_{c}/E",
+                    curves={kind: band(kind, q) for kind in ("straight", "undulated")})
+               for c, q in (("x", "sigma_x1_x_over_E"), ("y", "sigma_y1_y_over_E"))]
+    plot_bands(panels, out / "fig9.png", title=f"biaxial extension, {len(paths)} networks: mean and range")
+
+    print(f"\n{'':24s}{'straight':>12s}{'undulated':>12s}   paper 5 % / 4 %")
+    for name, e in networks.items():
+        print(f"{name + ' transition':24s}" + "".join(f"{e[k]['transition_strain'] or np.nan:12.4f}"
+                                                      for k in ("straight", "undulated")))
+    print(f"{'mean curves transition':24s}{summary['mean']['transition_straight'] or np.nan:12.4f}"
+          f"{summary['mean']['transition_undulated'] or np.nan:12.4f}")
+    print("softening σ_und/σ_str of the mean curves (paper: x 0.86, y 0.82):",
+          {k: (round(v["softening_x"], 3), round(v["softening_y"], 3)) for k, v in summary["mean"]["compare"].items()})
+    print(f"{2 * len(paths)} runs: wall {summary['wall_time']:.0f} s, CPU {summary['cpu_time']:.0f} s; written to {out}")
+
+
+if __name__ == "__main__":
+    main()
