@@ -38,6 +38,7 @@ test-matrix:
 
 study: setup
 	NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1 $(PY) demos/demo_work_precision.py --out out/study
+	NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1 $(PY) demos/demo_network_study.py --out out/network_study
 
 bench: setup
 	$(PY) -m pytest -q tests/benchmarks --benchmark-enable --benchmark-json=out/benchmarks.json -o addopts=""

@@ -177,7 +177,10 @@ def read_table(path):
     """The rows (list of dicts) of a run table written by :func:`run_all`."""
     cols = read_csv(path)
     n = len(next(iter(cols.values())))
-    return [{c: (v[i].item() if hasattr(v[i], "item") else v[i]) for c, v in cols.items()} for i in range(n)]
+    rows = [{c: (v[i].item() if hasattr(v[i], "item") else v[i]) for c, v in cols.items()} for i in range(n)]
+    for r in rows:  # a column of empty messages reads as NaN
+        r["error"] = r["error"] if isinstance(r["error"], str) else ""
+    return rows
 
 
 def select(rows, **match):
@@ -282,12 +285,13 @@ class Choice:
         return math.sqrt(self.disc ** 2 + self.sampling ** 2 + self.box ** 2)
 
 
-def choices(disc, size, base_size, Ns=tuple(range(1, 101))):
+def choices(disc, size, base_size, Ns=range(1, 10001)):
     """Every design of the measured tables, with its error and time.
 
     disc : {(p, h): (relative error, CPU s of one run at the base size)} — the discretisation study;
-    size : {n_seeds: (relative sd of one network, |relative box bias|, CPU s of one run at the base
-        discretisation)};
+    size : {n_seeds: (relative sd of one network, relative box error, CPU s of one run at the base
+        discretisation)}; the box error is what the study may leave to the box size, e.g. |bias| + its
+        standard error (:func:`box_bias`);
     base_size : the n_seeds at which the discretisation table was measured, so that a run of (p, h) at
         n_seeds costs t_disc(p, h) × t_size(n) / t_size(base_size) (:func:`run_time`);
     Ns : the numbers of networks to consider.

@@ -89,12 +89,13 @@ def test_cheapest_design():
     """Two discretisations (1 %, 1 s; 0.1 %, 4 s at 15 seeds) and two sizes (sd 40 %, bias 20 %, 1 s; sd 10 %,
     bias 0, 8 s): 10 % needs the large box (the small one's bias is 20 %) and N with
     √(0.01² + 0.1²/N) ≤ 0.1, i.e. N = 2 (N = 1 gives 10.05 %): 2 × 8 s = 16 s; 5 % needs N = 5 (0.1/√5 =
-    4.47 %, total 4.58 %), 40 s; 1 % needs the fine discretisation and 0.1/√N ≤ 0.995 %, N = 102, beyond
-    the N ≤ 100 considered: not reached."""
+    4.47 %, total 4.58 %), 40 s; 1 % needs the fine discretisation and 0.1/√N ≤ 0.995 %, N = 102
+    (102 × 32 s), and is not reached when at most 100 networks are considered."""
     disc = {(3, 0.05): (0.01, 1.0), (5, 0.025): (0.001, 4.0)}
     size = {15: (0.4, 0.2, 1.0), 60: (0.1, 0.0, 8.0)}
     picks = ns.cheapest(ns.choices(disc, size, 15))
     assert (picks[0.1].degree, picks[0.1].n_seeds, picks[0.1].N, picks[0.1].time) == (3, 60, 2, 16.0)
     assert (picks[0.05].N, picks[0.05].time) == (5, 40.0)
     assert picks[0.05].total == pytest.approx(math.sqrt(0.01 ** 2 + 0.01 / 5), rel=1e-12)
-    assert picks[0.01] is None
+    assert (picks[0.01].degree, picks[0.01].N, picks[0.01].time) == (5, 102, 3264.0)
+    assert ns.cheapest(ns.choices(disc, size, 15, Ns=range(1, 101)))[0.01] is None
