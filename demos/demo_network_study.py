@@ -17,7 +17,7 @@ the budget of one study on a shared 2-core machine), ``NewtonOptions.for_network
    15-seed networks at every p and h: the error of their mean (snap-throughs make single values scatter).
 2. **Sampling**: 24 networks of 15 seeds (p = 3, h = 0.05): their spread and the bootstrap standard
    error of the mean of N networks.
-3. **Box size**: 15, 30, 60 and 120 seeds (~40, ~120, ~300, ~650 fibres; 24, 12, 12 and 6 networks,
+3. **Box size**: 15, 30, 60 and 120 seeds (~40, ~120, ~300, ~650 fibres; 24, 12, 12 and 4 networks,
    p = 3, h = 0.05): mean, spread and bias against size.
 4. **The paper's choice** (p = 5, h = 0.025, 60 seeds): one run, for its time.
 
@@ -26,7 +26,8 @@ Output (``--out``, default ``out/network_study``)
 ``runs.csv`` (one row per finished run: setting, DOFs, iterations, CPU and wall time, quantities; written
 as each run ends, and read back by a new start, which runs only what is missing), ``steps/`` (each run's
 step table), ``discretisation.csv``, ``rates.csv``, ``discretisation_mean.csv``, ``rates_mean.csv``,
-``sampling.csv``, ``box_size.csv``, ``cheapest.csv``, ``network_study.png`` and ``summary.json``.  How to read them: ``docs/network_study.md``.
+``sampling.csv``, ``box_size.csv``, ``cheapest.csv``, ``cheapest_by_size.csv``, ``network_study.png`` and
+``summary.json``.  How to read them: ``docs/network_study.md``.
 
 Run it with ``NUMBA_NUM_THREADS=1 python demos/demo_network_study.py`` (part of ``make study``; about
 40 min of CPU; ``--no-run`` analyses what ``runs.csv`` holds).
@@ -46,7 +47,7 @@ t_start = time.perf_counter()
 DISC_NET, P, H = (15, 1), (3, 4, 5), (0.1, 0.05, 0.025, 0.0125)
 DISC_MORE = 3  # three more networks of 15 seeds at every p and h: the error of the ensemble mean
 BASE = (3, 0.05)  # the sampling and box-size discretisation
-SIZES = {15: 24, 30: 12, 60: 12, 120: 6}  # n_seeds: networks
+SIZES = {15: 24, 30: 12, 60: 12, 120: 4}  # n_seeds: networks
 PAPER = (60, 5, 0.025)
 
 
@@ -112,7 +113,8 @@ if ref is not None:
     rate_cols = ["degree", "quantity"] + [f"observed_{h:g}" for h in H[:-2]] + ["fitted_vs_reference", "points"]
     report.write_table(args.out / "rates.csv", rate_cols, rates)
     print("discretisation (network 15 seeds, seed 1; errors vs p = 5, h = 0.0125)")
-    print(f"  {'p':>2}{'h':>8}{'DOFs':>7}{'snaps':>6}{'CPU s':>8}  " + "".join(f"{q:>13}" for q in SIG + ["work", "transition"]))
+    print(f"  {'p':>2}{'h':>8}{'DOFs':>7}{'snaps':>6}{'CPU s':>8}  "
+          + "".join(f"{q:>13}" for q in SIG + ["work", "transition"]))
     for t in disc_table:
         print(f"  {t['degree']:2d}{t['h']:8.4f}{t['dofs']:7d}{t['snaps']:6d}{t['cpu_s']:8.1f}  "
               + "".join(f"{t[f'err_{q}']:13.2e}" for q in SIG + ["work", "transition"]))
@@ -141,8 +143,9 @@ if ens_table:
     report.write_table(args.out / "discretisation_mean.csv", list(ens_table[0]), ens_table)
     print(f"\nmean over {len(disc_seeds)} networks of 15 seeds (errors vs p = 5, h = 0.0125)")
     for t in ens_table:
-        print(f"  p = {t['degree']}, h = {t['h']:<7g} σ̄ of the mean {100 * t['sigma_error']:.2f} %, W {100 * t['work_error']:.2f} %;"
-              f" single networks rms {100 * t['single_sigma_error_rms']:.2f} %, max {100 * t['single_sigma_error_max']:.2f} %")
+        print(f"  p = {t['degree']}, h = {t['h']:<7g} σ̄ of the mean {100 * t['sigma_error']:.2f} %, "
+              f"W {100 * t['work_error']:.2f} %; single networks rms {100 * t['single_sigma_error_rms']:.2f} %, "
+              f"max {100 * t['single_sigma_error_max']:.2f} %")
     ens_rates = []
     for p in P:  # observed orders of the ensemble mean from h, h/2, h/4 (the reference run not needed)
         by_h = {t["h"]: t for t in ens_table if t["degree"] == p}
@@ -152,11 +155,19 @@ if ens_table:
                 ens_rates.append(dict(degree=p, h=H[k], **r))
                 print(f"  observed order of the mean, p = {p}, h = {H[k]:g} … {H[k + 2]:g}: "
                       + ", ".join(f"{q} {v:.2f}" for q, v in r.items()))
+    for p in P:  # least-squares order of the single networks' rms error (against the reference run)
+        d = [t for t in ens_table if t["degree"] == p]
+        r, n = fit_rate([1 / t["h"] for t in d], [t["single_sigma_error_rms"] for t in d], window=(1e-12, 1.0))
+        ens_rates.append(dict(degree=p, h=d[0]["h"], single_rms_fitted=r, points=n))
+        print(f"  p = {p}: rms error of single networks ~ h^{r:.2f} ({n} points)")
     if ens_rates:
-        report.write_table(args.out / "rates_mean.csv", list(ens_rates[0]), ens_rates)
+        report.write_table(args.out / "rates_mean.csv", ["degree", "h"] + SIG + ["work", "single_rms_fitted", "points"],
+                           ens_rates)
     summary["discretisation_mean"] = dict(table=ens_table, rates=ens_rates)
-    if len(ens_table) == len(P) * len(H) - 1:  # the design table uses the ensemble mean's error
-        disc = {(t["degree"], t["h"]): (t["sigma_error"], t["cpu_s"]) for t in ens_table}
+    if len(ens_table) == len(P) * len(H) - 1:
+        # the design table uses the single networks' rms error: robust (the mean of 4 networks is dominated
+        # by the stiffest) and an upper bound of the mean's (its random part averages down with N)
+        disc = {(t["degree"], t["h"]): (t["single_sigma_error_rms"], t["cpu_s"]) for t in ens_table}
         refs = [ns.select(rows, n_seeds=DISC_NET[0], seed=s, degree=P[-1], h=H[-1])[0] for s in disc_seeds]
         disc[(P[-1], H[-1])] = (0.0, float(np.mean([r["cpu_s"] for r in refs])))
 
@@ -169,7 +180,8 @@ for n in SIZES:
     rs = [r for r in rs if r["seed"] in seeds[n]]
     if len(rs) >= 2:
         x = np.array([[r[q] for q in QS] for r in rs])
-        stats[n] = (ns.spread(x), x, float(np.mean([r["cpu_s"] for r in rs])), float(np.mean([r["fibres"] for r in rs])))
+        stats[n] = (ns.spread(x), x, float(np.mean([r["cpu_s"] for r in rs])),
+                    float(np.mean([r["fibres"] for r in rs])))
 big = max(stats) if stats else None
 for n, (sp, x, t, fib) in stats.items():
     bias, se = ns.box_bias(sp.mean, sp.sem(sp.n), stats[big][0].mean, stats[big][0].sem(stats[big][0].n))
@@ -195,7 +207,8 @@ if stats:
     print(f"\nsampling and box size (p = {BASE[0]}, h = {BASE[1]}; relative sd of one network, bias vs "
           f"{big} seeds ± its standard error)")
     for b in box_table:
-        print(f"  {b['n_seeds']:3d} seeds, {b['networks']:2d} networks, {b['fibres']:5.0f} fibres, {b['cpu_s']:6.1f} CPU s/run: "
+        print(f"  {b['n_seeds']:3d} seeds, {b['networks']:2d} networks, {b['fibres']:5.0f} fibres, "
+              f"{b['cpu_s']:6.1f} CPU s/run: "
               + "  ".join(f"{q} {b[f'mean_{q}']:.3e} sd {100 * b[f'rel_sd_{q}']:.0f}% bias "
                           f"{100 * b[f'bias_{q}']:+.0f}±{100 * b[f'bias_se_{q}']:.0f}% sd(ln) {b[f'sd_ln_{q}']:.2f}"
                           for q in SIG))
@@ -229,6 +242,22 @@ if disc and DISC_NET[0] in size:
               f"-> {100 * c['total']:.2g}% in {c['cpu_s']:.0f} CPU s"
               + (f" (measured {c['cpu_s_measured']:.0f} s)" if c.get("cpu_s_measured") else ""))
     summary["cheapest"] = cheap_rows
+    # per box size, with its bias left out (as if that size were representative): discretisation and
+    # sampling only
+    by_size = []
+    for n, (rel_sd, _, t) in size.items():
+        table = {DISC_NET[0]: size[DISC_NET[0]], n: (rel_sd, 0.0, t)}  # the base size sets the time ratio
+        picks_n = ns.cheapest([d for d in ns.choices(disc, table, DISC_NET[0]) if d.n_seeds == n])
+        for tol, c in picks_n.items():
+            by_size.append(dict(n_seeds=n, target=tol, **({} if c is None else dict(
+                degree=c.degree, h=c.h, N=c.N, disc=c.disc, sampling=c.sampling, total=c.total, cpu_s=c.time))))
+    report.write_table(args.out / "cheapest_by_size.csv", ["n_seeds", "target", "degree", "h", "N", "disc",
+                                                           "sampling", "total", "cpu_s"], by_size)
+    print("\nper box size, its bias left out (discretisation and sampling only)")
+    for c in by_size:
+        print(f"  {c['n_seeds']:4d} seeds, {100 * c['target']:g} %: " + ("not reached" if "N" not in c else
+              f"p = {c['degree']}, h = {c['h']:g}, N = {c['N']}: {100 * c['total']:.2g}% in {c['cpu_s']:.0f} CPU s"))
+    summary["cheapest_by_size"] = by_size
 if paper:
     summary["paper_run"] = paper
 
@@ -241,14 +270,15 @@ fig = Figure(figsize=(11, 8.5), dpi=90)
 FigureCanvasAgg(fig)
 axes = [fig.add_subplot(2, 2, k + 1) for k in range(4)]
 ax = axes[0]
-for p in P:
+for k, p in enumerate(P):
     d = [t for t in disc_table if t["degree"] == p and t["sigma_error"] > 0]
-    ax.loglog([t["cpu_s"] for t in d], [t["sigma_error"] for t in d], "o-", label=f"p = {p}, seed 1")
+    ax.loglog([t["cpu_s"] for t in d], [t["sigma_error"] for t in d], "o-", color=f"C{k}", label=f"p = {p}, seed 1")
     d = [t for t in ens_table if t["degree"] == p]
     if d:
-        ax.loglog([t["cpu_s"] for t in d], [t["sigma_error"] for t in d], "s--", mfc="none",
-                  label=f"p = {p}, mean of {d[0]['networks']} networks")
-ax.set_title("discretisation: max rel. error of σ̄/E at 10/20/30 %\n(15 seeds, h = 0.1 … 0.0125, vs p = 5, h = 0.0125)",
+        ax.loglog([t["cpu_s"] for t in d], [t["single_sigma_error_rms"] for t in d], "s--", mfc="none", color=f"C{k}",
+                  label=f"p = {p}, rms over {d[0]['networks']} networks")
+ax.set_title("discretisation: max rel. error of σ̄/E at 10/20/30 %\n"
+             "(15 seeds, h = 0.1 … 0.0125, vs p = 5, h = 0.0125)",
              fontsize=9)
 ax.set_xlabel("CPU s of one run")
 ax = axes[1]
@@ -280,9 +310,11 @@ if designs:
     ax.loglog(tt, ee, ".", color="0.8", ms=2, label="all designs (p, h, N, size)")
     for c in cheap_rows:
         if "degree" in c:
-            ax.loglog([c["cpu_s"]], [c["total"]], "*" if c["target"] == "paper" else "o", ms=12 if c["target"] == "paper" else 7,
-                      label=(f"paper: p = 5, h = 0.025, N = 3, 60 seeds" if c["target"] == "paper" else
-                             f"≤ {100 * c['target']:g} %: p = {c['degree']}, h = {c['h']:g}, N = {c['N']}, {c['n_seeds']} seeds"))
+            paper_pt = c["target"] == "paper"
+            ax.loglog([c["cpu_s"]], [c["total"]], "*" if paper_pt else "o", ms=12 if paper_pt else 7,
+                      label=("paper: p = 5, h = 0.025, N = 3, 60 seeds" if paper_pt else
+                             f"≤ {100 * c['target']:g} %: p = {c['degree']}, h = {c['h']:g}, N = {c['N']}, "
+                             f"{c['n_seeds']} seeds"))
     ax.set_ylim(1e-3, 3)
 ax.set_title("total error (root sum of squares) against CPU time", fontsize=9)
 ax.set_xlabel("CPU s of the study")
@@ -296,5 +328,5 @@ fig.savefig(str(args.out / "network_study.png"))
 summary["wall_time_s"] = time.perf_counter() - t_start
 write_json(args.out / "summary.json", summary)
 print(f"\nwrote {args.out}/: runs.csv, discretisation.csv, rates.csv, discretisation_mean.csv, rates_mean.csv, "
-      f"sampling.csv, box_size.csv, cheapest.csv, "
+      f"sampling.csv, box_size.csv, cheapest.csv, cheapest_by_size.csv, "
       f"network_study.png, summary.json ({time.perf_counter() - t_start:.0f} s)")

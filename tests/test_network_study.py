@@ -30,7 +30,8 @@ def test_observed_rate_and_richardson_exact():
 def test_network_stress_order_two():
     """σ̄/E at 1 % biaxial strain of the cheap case (module docstring), p = 3 at h = 0.05, 0.025, 0.0125:
     no snap-through in any run (a smooth path), observed order 2 ± 0.3 (measured 1.98)."""
-    rows = [ns.run_network(15, 2, 3, h, max_strain=0.01, n_steps=2, at=(0.01,)) for h in (0.05, 0.025, 0.0125)]
+    rows = [ns.run_network(15, 2, 3, h, max_strain=0.01, n_steps=2, at=(0.01,))
+            for h in (0.05, 0.025, 0.0125)]
     assert [r["snaps"] for r in rows] == [0, 0, 0]
     assert all(r["reached"] == pytest.approx(0.01, abs=1e-12) for r in rows)
     assert ns.observed_rate(*(r["sigma_1"] for r in rows)) == pytest.approx(2.0, abs=0.3)
@@ -38,8 +39,8 @@ def test_network_stress_order_two():
 
 def test_bootstrap_sem_known_variance():
     """M = 5000 draws of N(3, 2²): the bootstrap standard error of a mean of N = 1, 4, 16 draws is
-    σ/√N = 2, 1, 0.5 within 5 % (the sample's sd has a relative error ~1/√(2M) = 1 %, the bootstrap's Monte-Carlo error
-    with 8000 resamples ~0.8 %), and the spread's sem(N) is sd/√N of the same sample to round-off."""
+    σ/√N = 2, 1, 0.5 within 5 % (the sample's sd has a relative error ~1/√(2M) = 1 %, the bootstrap's
+    Monte-Carlo error with 8000 resamples ~0.8 %), and the spread's sem(N) is sd/√N of the same sample to round-off."""
     rng = np.random.default_rng(7)
     x = rng.normal(3.0, 2.0, size=(5000, 1))
     sp = ns.spread(x)
