@@ -207,11 +207,6 @@ def observed_rate(q_h, q_h2, q_h4):
         return np.log2(a / b)
 
 
-def richardson(q_h, q_h2, rate):
-    """Richardson extrapolation of q from h and h/2 with the order ``rate``: q_h2 + (q_h2 − q_h)/(2^r − 1)."""
-    return np.asarray(q_h2, float) + (np.asarray(q_h2, float) - np.asarray(q_h, float)) / (2.0 ** rate - 1.0)
-
-
 # ------------------------------------------------------------------------------------------------------------
 # sampling and box size
 # ------------------------------------------------------------------------------------------------------------

@@ -19,12 +19,11 @@ import pytest
 from isofin_fx import network_study as ns
 
 
-def test_observed_rate_and_richardson_exact():
-    """q = q* + c h^r: the observed order is r and Richardson with it returns q* (to round-off)."""
+def test_observed_rate_exact():
+    """q = q* + c h^r at h, h/2, h/4: the observed order is r (to round-off)."""
     h = np.array([0.1, 0.05, 0.025])
     q = 2.5 + 0.7 * h ** 1.7
     assert ns.observed_rate(*q) == pytest.approx(1.7, abs=1e-10)
-    assert ns.richardson(q[1], q[2], 1.7) == pytest.approx(2.5, abs=1e-13)
 
 
 def test_network_stress_order_two():
