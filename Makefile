@@ -22,6 +22,11 @@ $(STAMP): pyproject.toml Makefile
 	    python3-dolfinx-real python3-numba python3-scipy python3-pytest python3-venv \
 	    xvfb libgl1 libegl1 openmpi-bin \
 	    $$(apt-cache show libosmesa6 > /dev/null 2>&1 && echo libosmesa6) > /dev/null; fi
+	@# OpenBLAS (single-threaded build) as the system BLAS: MUMPS's LDLT is faster with it, and the main job's
+	@# stresses agree with the reference BLAS's to 3e-4 (docs/performance.md)
+	@if ! ldconfig -p | grep -q 'libopenblas\.so\.0'; then \
+	  echo "[setup] installing OpenBLAS (libopenblas0-serial)"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libopenblas0-serial > /dev/null; fi
 	@test -x $(PY) || /usr/bin/python3 -m venv --system-site-packages $(VENV)
 	@/usr/bin/python3 -c "import numpy; print('numpy==' + numpy.__version__)" > $(VENV)/constraints.txt
 	$(PY) -m pip install -q -c $(VENV)/constraints.txt -e '.[plot,test,docs]'
