@@ -211,22 +211,30 @@ def _independent_two_fibre_bridges(run):
     return out
 
 
-def test_progress_lines_show_the_face_balance_where_it_exceeds_the_flag():
+def test_progress_lines_show_the_face_balance_where_it_exceeds_the_flag(monkeypatch):
     """A 10-seed network (generator seed 3) under BIAX to 10 % in 5 increments with the reference code's loose
-    criterion (``criterion="paper"``): its steps end with face balances on both sides of 1e-4; the progress line of a step shows "(face balance b)" exactly where the row's
-    ``balance_rel`` (from the face forces) exceeds ``BALANCE_FLAG`` = 1e-4, with b that value to the 2 digits
-    printed."""
+    criterion (``criterion="paper"``), whose steps end with face balances that differ from step to step: with
+    the flag (``boxload.BALANCE_FLAG``, 1e-4 in production) set between the smallest and the largest of
+    them, the progress line of a step shows "(face balance b)" exactly where the row's ``balance_rel`` (from
+    the face forces) exceeds the flag, with b that value to the 2 digits printed.  The run is repeated with
+    that flag: the same path (same process, same rounding), so the same balances."""
+    from isofin_fx import boxload
+    assert BALANCE_FLAG == 1e-4
     nm = build_model(voronoi_network(10, 3), radius=1e-3, degree=3, h=0.1)
+    first = run_box_test(nm, "BIAX", 0.1, 5, xdmf=False, progress=False, options=NewtonOptions(criterion="paper"))
+    balances = [row["balance_rel"] for row in first.rows[1:]]
+    assert first.error is None and min(balances) < max(balances)
+    flag = (min(balances) * max(balances)) ** 0.5
+    monkeypatch.setattr(boxload, "BALANCE_FLAG", flag)
     lines = StringIO()
-    run = run_box_test(nm, "BIAX", 0.1, 5, xdmf=False, stream=lines,
-                       options=NewtonOptions(criterion="paper"))
-    assert run.error is None and BALANCE_FLAG == 1e-4
+    run = run_box_test(nm, "BIAX", 0.1, 5, xdmf=False, stream=lines, options=NewtonOptions(criterion="paper"))
+    assert [row["balance_rel"] for row in run.rows[1:]] == balances
     steps = [ln for ln in lines.getvalue().splitlines() if " step " in ln]
     assert len(steps) == len(run.rows)
     flagged = 0
     for ln, row in zip(steps, run.rows):
         shown = ln.split("(face balance ")[1].split(")")[0] if "(face balance " in ln else None
-        assert (shown is not None) == (row["balance_rel"] > 1e-4), (ln, row["balance_rel"])
+        assert (shown is not None) == (row["balance_rel"] > flag), (ln, row["balance_rel"])
         if shown is not None:
             flagged += 1
             assert float(shown) == pytest.approx(row["balance_rel"], rel=0.06)
