@@ -74,7 +74,10 @@ def sparsity_rows(sp):
         cols, offsets = g
     else:
         cols, offsets = g.array, g.offsets
-    rmap, cmap = sp.index_map(0), sp.column_index_map()
+    rmap = sp.index_map(0)
+    # dolfinx 0.11: no column_index_map(); index_map(1) is the column map, updated by finalize() (0.5–0.9:
+    # index_map(1) is the map before the assembled pattern's extra ghost columns)
+    cmap = sp.column_index_map() if hasattr(sp, "column_index_map") else sp.index_map(1)
     n = rmap.size_local
     offsets = np.asarray(offsets, dtype=np.int64)[:n + 1]  # (dolfinx 0.5's graph also has the ghost rows)
     lo = cmap.local_range[0]
