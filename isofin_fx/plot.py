@@ -41,7 +41,7 @@ def _output_path(filename, suffixes) -> Path:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise OSError(f"cannot create output directory {str(path.parent)!r} for {str(path)!r}: {err}") from err
-    return path
+    return path.absolute()  # (the renderer runs in a subprocess with another working directory)
 
 
 def _render_tubes(points, segments, scalars, filename, radius, title, cmap, window_size, scalar_label):

@@ -40,6 +40,16 @@ def test_render_fibres_planar_single_colour(tmp_path):
     assert img.shape == (200, 300, 3) and frac > 0.01
 
 
+def test_render_fibres_relative_path(tmp_path, monkeypatch):
+    """A path relative to the working directory (``make demo``'s ``out/...``) is written there, although the
+    renderer runs in a subprocess elsewhere; the picture has the requested size."""
+    monkeypatch.chdir(tmp_path)
+    points, segments, t = helix(100)
+    out = plot.render_fibres(points, segments, t, "out/run/deformed.png", window_size=(320, 240))
+    img, frac = non_background_fraction(tmp_path / out)
+    assert out == "out/run/deformed.png" and img.shape == (240, 320, 3) and frac > 0.01
+
+
 def test_render_fibres_bad_input(tmp_path):
     points, segments, t = helix(20)
     with pytest.raises(ValueError, match="scalars"):
