@@ -42,7 +42,9 @@ def test_render_fibres_planar_single_colour(tmp_path):
 
 def test_render_fibres_relative_path(tmp_path, monkeypatch):
     """A path relative to the working directory (``make demo``'s ``out/...``) is written there, although the
-    renderer runs in a subprocess elsewhere; the picture has the requested size."""
+    renderer runs in a subprocess elsewhere (where dolfinx is loaded, as here); the picture has the requested
+    size."""
+    pytest.importorskip("dolfinx")
     monkeypatch.chdir(tmp_path)
     points, segments, t = helix(100)
     out = plot.render_fibres(points, segments, t, "out/run/deformed.png", window_size=(320, 240))
