@@ -11,6 +11,7 @@ import pytest
 from mpi4py import MPI
 
 from isofin_fx import io
+from vtk_scripts import XDMF_READER
 
 # h5py's wheel bundles its own HDF5; in a process that has loaded dolfinx (which loads the system HDF5 with
 # RTLD_GLOBAL) h5py fails ("Not a datatype").  So the HDF5 files are read in a fresh interpreter.
@@ -171,19 +172,7 @@ def test_new_series_drops_the_steps_of_an_earlier_one(tmp_path, polylines):
 
 # VTK's XDMF reader (ParaView's "XDMF Reader"), in a fresh interpreter (VTK next to dolfinx aborts): per time
 # step the class of the reader's output, its arrays and its points
-VTK_READER = """
-import sys, numpy as np
-try:
-    from vtkmodules.vtkIOXdmf2 import vtkXdmfReader
-except ImportError:
-    sys.exit(0)
-from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline
-from vtkmodules.util.numpy_support import vtk_to_numpy
-reader = vtkXdmfReader()
-reader.SetFileName(sys.argv[1])
-reader.UpdateInformation()
-times = reader.GetOutputInformation(0).Get(vtkStreamingDemandDrivenPipeline.TIME_STEPS())
-data = {"times": np.array(times)}
+VTK_READER = XDMF_READER + """
 for k, t in enumerate(times):
     reader.UpdateTimeStep(t)
     grid = reader.GetOutputDataObject(0)

@@ -15,25 +15,16 @@ from isofin_fx.boxload import run_box_test
 from isofin_fx.io import Sampler, read_checkpoint, read_csv
 from isofin_fx.junctions import build_model
 from isofin_fx.network import voronoi_network
+from vtk_scripts import XDMF_READER
 
 DEMO = Path(__file__).parents[1] / "demos" / "pvbatch_network.py"
 
 # reader → warp by displacement → mapper coloured by the cell field energy_bending, in a fresh interpreter
 # (VTK next to dolfinx aborts); per time step what the pipeline holds, saved for the test
-VTK_PIPELINE = """
-import sys, numpy as np
-try:
-    from vtkmodules.vtkIOXdmf2 import vtkXdmfReader
-except ImportError:
-    sys.exit(0)
-from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline
+VTK_PIPELINE = XDMF_READER + """
 from vtkmodules.vtkFiltersGeneral import vtkWarpVector
 from vtkmodules.vtkRenderingCore import vtkDataSetMapper
 from vtkmodules.vtkCommonCore import vtkLookupTable
-from vtkmodules.util.numpy_support import vtk_to_numpy
-reader = vtkXdmfReader()
-reader.SetFileName(sys.argv[1])
-reader.UpdateInformation()
 warp = vtkWarpVector()
 warp.SetInputConnection(reader.GetOutputPort())
 warp.SetInputArrayToProcess(0, 0, 0, 0, "displacement")   # point data
@@ -46,8 +37,6 @@ mapper.SetInputConnection(warp.GetOutputPort())
 mapper.SetScalarModeToUseCellFieldData()
 mapper.SelectColorArray("energy_bending")
 mapper.SetLookupTable(lut)
-times = reader.GetOutputInformation(0).Get(vtkStreamingDemandDrivenPipeline.TIME_STEPS())
-data = {"times": np.array(times)}
 for k, t in enumerate(times):
     warp.UpdateTimeStep(t)
     src, out = reader.GetOutputDataObject(0), warp.GetOutput()
