@@ -201,7 +201,8 @@ def relative_error(value, reference):
 
 def observed_rate(q_h, q_h2, q_h4):
     """Observed order r of a quantity from three runs at h, h/2, h/4 (no reference needed):
-    r = log2(|q_h − q_h2| / |q_h2 − q_h4|); q ~ q* + c h^r gives r exactly.  Elementwise on arrays."""
+    r = log2(|q_h − q_h2| / |q_h2 − q_h4|); q ~ q* + c h^r gives r exactly.  Elementwise on arrays; +inf
+    where the finer difference is exactly zero, NaN where both are (no rate to observe)."""
     a, b = np.abs(np.subtract(q_h, q_h2)), np.abs(np.subtract(q_h2, q_h4))
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.log2(a / b)
@@ -241,6 +242,12 @@ def bootstrap_sem(samples, N, n_boot=4000, rng=None):
     resamples of the mean of N rows drawn with replacement from ``samples`` (M, k).  Returns (k,).
     For N = M this is the ordinary bootstrap standard error, ≈ sd √((M − 1)/M) / √M."""
     x = np.atleast_2d(np.asarray(samples, float))
+    if x.shape[0] < 2 or not np.all(np.isfinite(x)):
+        raise ValueError(f"bootstrap_sem needs at least 2 finite samples, got {x.shape[0]} rows"
+                         + ("" if np.all(np.isfinite(x)) else " with NaN or inf"))
+    for name, v in (("N", N), ("n_boot", n_boot)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < (1 if name == "N" else 2):
+            raise ValueError(f"{name} must be an integer >= {1 if name == 'N' else 2}, got {v!r}")
     rng = np.random.default_rng(0) if rng is None else rng
     idx = rng.integers(0, x.shape[0], size=(int(n_boot), int(N)))
     return x[idx].mean(axis=1).std(axis=0, ddof=1)

@@ -99,3 +99,14 @@ def test_cheapest_design():
     assert picks[0.05].total == pytest.approx(math.sqrt(0.01 ** 2 + 0.01 / 5), rel=1e-12)
     assert (picks[0.01].degree, picks[0.01].N, picks[0.01].time) == (5, 102, 3264.0)
     assert ns.cheapest(ns.choices(disc, size, 15, Ns=range(1, 101)))[0.01] is None
+
+
+def test_bootstrap_sem_bad_input():
+    """Too few or non-finite samples and a non-integer N are refused with the problem named."""
+    import pytest
+    with pytest.raises(ValueError, match="at least 2 finite samples"):
+        ns.bootstrap_sem([[1.0]], 2)
+    with pytest.raises(ValueError, match="NaN or inf"):
+        ns.bootstrap_sem([[1.0], [np.nan]], 2)
+    with pytest.raises(ValueError, match="N must be an integer"):
+        ns.bootstrap_sem([[1.0], [2.0]], 0)
