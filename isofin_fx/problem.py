@@ -18,6 +18,8 @@ from .kernels import element_kernel, rebase_frames
 from .model import ROLES, element_groups
 from .scene import EFFECTS, infer_effects, split_effects
 
+_SHIFT_FLOOR = 1e-3  # the least shift scale of a DOF, × the median |K_ii| of its field (Problem.shift_scale)
+
 
 class Problem:
     """Energy, residual and tangent of ``scene`` on the DOFs of its effect set.
@@ -493,9 +495,16 @@ class Problem:
         self.close()
 
     def shift_scale(self):
-        """The scale S of :meth:`shift` (n_dofs,), global DOF order, zero on constrained DOFs: the median of
-        |diag K| over the free DOFs, one value for the translations and one for the twist, from the tangent
-        held (that of the last order-2 :meth:`evaluate`; its unshifted diagonal is saved on the first call)."""
+        """The scale S of :meth:`shift` (n_dofs,), global DOF order, zero on constrained DOFs: each free DOF's
+        own stiffness |K_ii|, floored at _SHIFT_FLOOR × the median |K_ii| of its field (one median for the
+        translations, one for the twist), from the tangent held (that of the last order-2 :meth:`evaluate`;
+        its unshifted diagonal is saved on the first call).
+
+        A diagonal scaling (Marquardt 1963; Moré 1978, §4): the junction arcs and strips are ~1e10 times
+        stiffer than fibre bending, so a shift of one stiffness for every DOF either leaves a negative
+        curvature of a stiff junction uncorrected or, large enough to correct it, freezes the soft fibres;
+        scaled per DOF, δ is the shift relative to each DOF's own stiffness.  The floor keeps DOFs of near-zero
+        stiffness (a twist without torsion) in the shift."""
         self._check_open()
         if not hasattr(self, "_bc_applied"):
             raise RuntimeError("shift needs the tangent of an order-2 evaluate()")
@@ -509,17 +518,15 @@ class Problem:
             med = np.array([np.median(d[free[:, c], c]) if free[:, c].any() else 0.0 for c in range(self.bs)])
             tr = [i for i, c in enumerate(self.comps) if c < 3]
             med[tr] = np.median(d[:, tr][free[:, tr]]) if free[:, tr].any() else 0.0
-            self._scale = np.where(free, med[None, :], 0.0).ravel()
+            self._scale = np.where(free, np.maximum(d, _SHIFT_FLOOR * med[None, :]), 0.0).ravel()
             self._scale_local = self._scale.reshape(self.n_nodes, self.bs)[self.layout.local_to_global[
                 :self.layout.n_owned]].ravel()
         return self._scale
 
     def shift(self, delta):
         """Shift the tangent held (that of the last order-2 :meth:`evaluate`): A ← K + δ S on the free DOFs,
-        S = diag(s_c) of :meth:`shift_scale` (one scale for the translations, one for the twist: δ is
-        dimensionless, and the shift adds the same stiffness to every translation, as a multiple of the
-        identity does in Nocedal & Wright §3.4).  Positive definite for a large enough δ where K is not (the
-        inertia correction of :func:`~isofin_fx.solvers.minimise`).
+        S = diag(s) of :meth:`shift_scale` (each DOF's own stiffness: δ is dimensionless).  Positive definite
+        for a large enough δ where K is not (the inertia correction of :func:`~isofin_fx.solvers.minimise`).
 
         It may be called again after :meth:`solve_linear` with another δ: the diagonal is then set from the
         unshifted one saved at the first call, the constraints stay applied (unit diagonal), and the next

@@ -48,9 +48,10 @@ class NewtonOptions:
     * ``"paper"``: the reference code's ratios (formulation.md §8): max|R_free| / ‖f_int‖₂ < 5e-3 and
       max|du| / max|U − U_prev| < 1e-2 on translations — loose: for comparisons with the reference code only.
 
-    ``max_iter``: trust-region iterations per step before the step counts as failed and is cut back (halved,
-    at most ``max_cuts`` times in a row); after a success the increment grows by ``growth`` up to the nominal
-    one.  ``predictor``: secant extrapolation from the last two converged steps (kept only if it does not
+    ``max_iter``: a cap on the iterations of one step.  A step fails (and is cut back: halved, at most
+    ``max_cuts`` times in a row) where no descent is left — no step lowers Π beyond its round-off, or the
+    lowest Π of the iterates has not fallen beyond its round-off in the last 50 iterations — or at the cap;
+    after a success the increment grows by ``growth`` up to the nominal one.  ``predictor``: secant extrapolation from the last two converged steps (kept only if it does not
     raise the total energy).
 
     ``rebase``: after each converged step (:func:`solve`, :func:`arc_length`), when a tangent has turned past
@@ -97,9 +98,10 @@ class NewtonOptions:
     @classmethod
     def for_networks(cls, **kw):
         """Settings for fibre networks: the energy criterion (at its verification strictness: etol = 1e-14,
-        two noise hits), 100 trust-region iterations per step (a snap-through of a part of the network is
-        followed downhill within one step), 10 cut-backs."""
-        return cls(**{**dict(criterion="energy", max_iter=100, max_cuts=10), **kw})
+        two noise hits), up to 1000 iterations per step while Π keeps falling (a snap-through of a part of
+        the network is followed downhill within the step: cutting the increment would discard that descent
+        and meet the same snap again), 10 cut-backs."""
+        return cls(**{**dict(criterion="energy", max_iter=1000, max_cuts=10), **kw})
 
 
 @dataclass
@@ -186,7 +188,7 @@ def _balanced(problem, out):
     return net <= _BALANCE * float(np.abs(out["f_int"][problem.fixed]).sum())
 
 
-_DELTA_0 = 1e-10    # first inertia-correction shift δ (× the median stiffness of the diagonal)
+_DELTA_0 = 1e-10    # first inertia-correction shift δ (× each DOF's stiffness, Problem.shift_scale)
 _DELTA_MAX = 1e6    # a shift beyond this means no descent is possible
 
 
@@ -208,16 +210,31 @@ def _corrected_step(problem, g, memory, correct=True):
         if neg == 0 or not correct:
             return problem.solve_linear(g), delta, neg0, n
         if delta >= _DELTA_MAX:
-            raise FloatingPointError(f"the Hessian stays indefinite up to the shift {delta:.1e} × its median "
+            raise FloatingPointError(f"the Hessian stays indefinite up to the shift {delta:.1e} × its "
                                      "diagonal")
         delta = (max(memory / 3, _DELTA_0) if delta == 0 else (8 if memory else 100) * delta)
 
 
 def _negative_curvature(problem, S, delta, n_iter=8):
-    """A direction v of negative curvature of K (vᵀKv < 0) by inverse iteration with the positive definite
-    K + δS factorised by :func:`_corrected_step`: v ← (K + δS)⁻¹ S v converges to the eigenvector of the most
-    negative generalised eigenvalue of K v = λ S v.  Returns (v, vᵀKv) with vᵀSv = 1, or (None, 0) if no
-    negative curvature was found."""
+    """A direction v of negative curvature of K (vᵀKv < 0) by inverse iteration v ← (K + δS)⁻¹ S v, which
+    converges to the eigenvector of the most negative generalised eigenvalue μ₁ of K v = μ S v at the rate
+    (μ₁ + δ)/(μ₂ + δ).  ``delta`` makes K + δS positive definite (:func:`_corrected_step`), but may exceed −μ₁
+    by a factor of 8 or more, and with soft modes μ₂ ≈ 0 the rate is then near 1.  So δ is first narrowed to
+    within 25 % of −μ₁ by spectrum slicing (Sylvester's law of inertia: K + mS has a negative pivot iff
+    m < −μ₁; bisection on log m, Parlett 1998, §3.3); the rate is then ≤ 0.25 (μ₂ ≥ 0).  Returns (v, vᵀKv,
+    factorisations) with vᵀSv = 1, or (None, 0, factorisations) if no negative curvature was found."""
+    lo, hi, last, n = 0.0, delta, delta, 0  # (K + δS is factorised on entry)
+    while hi > 1.25 * lo and hi > _DELTA_0 and n < 12:
+        last = m = math.sqrt(lo * hi) if lo > 0 else hi / 8
+        problem.shift(m)
+        n += 1
+        if problem.factorise()[0]:
+            lo = m
+        else:
+            hi = m
+    if last != hi:  # the last shift factorised was an indefinite one
+        problem.shift(hi)
+        n += 1
     rng = np.random.default_rng(1)
     v = rng.standard_normal(problem.n_dofs) * (S > 0)
     v /= math.sqrt(v @ (S * v))
@@ -225,9 +242,9 @@ def _negative_curvature(problem, S, delta, n_iter=8):
     for _ in range(n_iter):
         w = problem.solve_linear(S * v)
         nw = math.sqrt(w @ (S * w))
-        curv = (w @ (S * v)) / nw**2 - delta  # Rayleigh quotient of K: (K + δS) w = S v
+        curv = (w @ (S * v)) / nw**2 - hi  # Rayleigh quotient of K: (K + δS) w = S v
         v = w / nw
-    return (v, curv) if curv < 0 else (None, 0.0)
+    return (v, curv, n) if curv < 0 else (None, 0.0, n)
 
 
 def minimise(problem, U0, lam, opt, U_prev=None, history=None):
@@ -253,8 +270,9 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
     starts again from the point it reached.
 
     Returns (U, out, iterations, residual norms, timings) — ``timings["criterion"]`` names the test that
-    ended the iterations — or raises FloatingPointError (no convergence in ``opt.max_iter`` iterations, NaN,
-    no descent).  The residual norms are appended to ``history`` (a list, if given) as they are computed.
+    ended the iterations — or raises FloatingPointError (no descent left: no step lowers Π beyond its
+    round-off, or its lowest value over the iterates has not fallen in _PROGRESS iterations; ``opt.max_iter``
+    iterations; NaN).  The residual norms are appended to ``history`` (a list, if given) as they are computed.
     """
     U = problem.impose(U0, lam)
     U_prev = U0 if U_prev is None else U_prev
@@ -289,7 +307,15 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
     # since); after _WATCHDOG steps without sufficient decrease, or where the Hessian is indefinite, the
     # iteration goes back to the reference and takes a line-search step, whose end is the next reference
     watch = [U, out, _total(out), None, 0]
+    low_E, low_it = watch[2], 0  # the lowest Π met, and where: the step's progress
     for it in range(opt.max_iter + 1):
+        E_it = _total(out)
+        if E_it < low_E - e_tol:
+            low_E, low_it = E_it, it
+        elif it - low_it > _PROGRESS:
+            raise FloatingPointError(f"no descent in {_PROGRESS} iterations: the lowest Π met has not fallen by "
+                                     f"more than its round-off {e_tol:.2e} (residuals "
+                                     f"{['%.2e' % h for h in hist[-3:]]}, noise {noise:.2e})")
         g = out["residual"]
         rn = float(np.linalg.norm(g[problem.free]))
         if not np.isfinite(rn):
@@ -328,8 +354,9 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
         E0 = _total(out)
         if stationary and not stable:  # a saddle: leave it along negative curvature
             t0 = time.perf_counter()
-            v, curv = _negative_curvature(problem, problem.shift_scale(), delta)
+            v, curv, nf = _negative_curvature(problem, problem.shift_scale(), delta)
             t["solve"] += time.perf_counter() - t0
+            t["factorisations"] += nf
             if v is None:
                 raise FloatingPointError(f"a stationary point with {neg0} negative pivots and no direction "
                                          "of negative curvature found")
@@ -394,6 +421,7 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
 
 
 _WATCHDOG = 10  # free Newton steps without sufficient decrease before the watchdog goes back
+_PROGRESS = 50  # iterations without a new lowest Π (beyond its round-off) before a step counts as failed
 
 
 def _watchdog_back(watch, E, e_tol):

@@ -134,8 +134,9 @@ def test_shifting_again_after_a_solve_equals_a_fresh_tangent_shifted():
     the saved unshifted one with the constraints kept, and the next solve refactorises.  The update equals that
     of a freshly evaluated tangent shifted by δ₂ to 1e-14 relative (the same matrix; measured: identical),
     differs from the δ₁ update (by 1e-3 relative at least), and costs one factorisation, not an evaluation.
-    The scale S is the median |diagonal| of the free translations (one number) and of the free twists (another),
-    zero on the constrained DOFs (numpy on the dense tangent, independently).  A negative or NaN δ: ValueError."""
+    The scale S is each free DOF's |diagonal|, floored at 1e-3 × the median |diagonal| of the free translations
+    (one number) or of the free twists (another), zero on the constrained DOFs (numpy on the dense tangent,
+    independently).  A negative or NaN δ: ValueError."""
     pb = Problem(B.mainspring_scene(degree=3, n_elements=8))
     U = np.random.default_rng(5).normal(0.0, 1e-3, (pb.n_nodes, 4))
     out = pb.evaluate(U, 1.0, order=2)
@@ -157,7 +158,8 @@ def test_shifting_again_after_a_solve_equals_a_fresh_tangent_shifted():
     for group in (comp < 3, comp == 3):
         sel = group & free
         if sel.any():
-            assert np.all(S[sel] == pytest.approx(np.median(np.abs(diag[sel])), rel=1e-14))
+            ref = np.maximum(np.abs(diag[sel]), 1e-3 * np.median(np.abs(diag[sel])))
+            assert np.all(S[sel] == pytest.approx(ref, rel=1e-14))
     assert np.all(S[~free] == 0.0)
     for bad in (-1.0, np.nan):
         with pytest.raises(ValueError, match="shift delta"):

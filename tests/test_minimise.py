@@ -139,3 +139,34 @@ def test_a_start_exactly_at_an_unstable_equilibrium_is_left_for_a_stable_buckled
     assert o["energy"].sum() < out["energy"].sum() * (1 - 1e-3)
     mid = np.abs(U[:, 1]).max()
     assert mid == pytest.approx(2 / np.pi * np.sqrt(delta - d_e), rel=0.05)
+
+
+def test_negative_curvature_is_found_with_a_shift_far_beyond_the_negative_eigenvalue():
+    """The column at 1.2 δ_E, straight (one negative generalised eigenvalue μ₁ of K v = μ S v, S the shift
+    scale): with K + δS factorised at δ = 1000 |μ₁| (the inertia correction's shift can exceed |μ₁| by far),
+    plain inverse iteration would converge at the rate (μ₁ + δ)/(μ₂ + δ) ≈ 0.998 and find nothing in its
+    8 iterations; spectrum slicing first narrows δ to within 25 % of |μ₁|, so the direction found has the
+    Rayleigh quotient μ₁ and the direction of the eigenvector, both to 1e-6 (numpy's dense generalised
+    eigenproblem, independently), in at most 12 factorisations."""
+    from isofin_fx.solvers import _negative_curvature
+    sec = circular_section(1e-2)
+    delta = 1.2 * np.pi**2 * sec.I3 / sec.A
+    s, sec, nodes = _column(delta)
+    pb = Problem(s)
+    U0 = np.zeros((pb.n_nodes, 4))
+    U0[:, 0] = -delta * s.model.X[:, 0]
+    pb.evaluate(U0, 1.0, order=2)
+    free = np.asarray(pb.free)
+    K = np.array([pb.tangent_times(np.eye(pb.n_dofs)[i]) for i in free])[:, free]
+    S = pb.shift_scale()
+    Sf = S[free]
+    mu, V = np.linalg.eigh(K / np.sqrt(np.outer(Sf, Sf)))
+    assert mu[0] < 0 < mu[1]
+    v1 = V[:, 0] / np.sqrt(Sf)  # v₁ᵀ S v₁ = 1
+    d = 1e3 * -mu[0]
+    pb.shift(d)
+    assert pb.factorise()[0] == 0
+    v, curv, n = _negative_curvature(pb, S, d)
+    assert curv == pytest.approx(mu[0], rel=1e-6)
+    assert abs(v[free] @ (Sf * v1)) == pytest.approx(1.0, abs=1e-6)
+    assert n <= 12
