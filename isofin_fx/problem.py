@@ -443,38 +443,12 @@ class Problem:
                 self._inertia = (int(neg), int(zero))
             else:
                 self._inertia = None
-            self._factored, self._pivoted = True, False
+            self._factored = True
             dt = time.perf_counter() - t0
             self.timings["factor"] += dt
             self.timings["solve"] += dt
             self.timings["factorisations"] += 1
         return self._inertia
-
-    def _factorise_pivoted(self):
-        """Factorise the held tangent again with MUMPS's threshold pivoting (CNTL(1) = 0.01), for a solve with
-        an indefinite tangent (Newton's iteration, arc-length): the default factorisation has no numerical
-        pivoting (:func:`_direct_solver`), which is stable for positive definite matrices only."""
-        F = self.ksp.getPC().getFactorMatrix()
-        threshold = F.getMumpsCntl(1)
-        if threshold > 0:  # (pivoting set by the user's options)
-            self._pivoted = True
-            return
-        t0 = time.perf_counter()
-        F.setMumpsCntl(1, 0.01)
-        try:
-            self.A.assemble()  # (a new state of the same values: the PC factorises them again)
-            self.ksp.setOperators(self.A)
-            self.ksp.setUp()
-        except PETSc.Error as err:
-            raise FloatingPointError(f"factorisation of the tangent failed ({err}); the tangent is probably "
-                                     "singular: check that every rigid-body mode is supported") from err
-        finally:
-            F.setMumpsCntl(1, threshold)
-        self._pivoted = True
-        dt = time.perf_counter() - t0
-        self.timings["factor"] += dt
-        self.timings["solve"] += dt
-        self.timings["factorisations"] += 1
 
     def solve_linear(self, rhs):
         """Solve A du = rhs on the free DOFs (du = 0 on constrained DOFs); A must hold the tangent.
@@ -484,8 +458,6 @@ class Problem:
         Returns du (n_dofs,) on every rank.
         """
         self.factorise(inertia=False)
-        if self._inertia and self._inertia[0] and not self._pivoted:
-            self._factorise_pivoted()
         t0 = time.perf_counter()
         r = rhs.copy()
         r[self.fixed] = 0.0
@@ -751,15 +723,7 @@ def _direct_solver(comm, A, prefix, symmetric=True):
                 # on 2 ranks a 242k-DOF network overflowed it (INFOG(1) = -9, numerical pivoting needs more)
                 "mat_mumps_icntl_24": 1,  # null-pivot detection: PETSc's MatGetInertia for MUMPS requires it
                 "mat_mumps_icntl_13": 1}  # the root front factorised without ScaLAPACK: the inertia of
-    if symmetric:  # the whole matrix, also in parallel
-        # LDLᵀ without numerical pivoting: MUMPS's threshold pivoting (0.01) delayed 1 621 pivots of a positive
-        # definite 21 432-DOF network tangent (the junctions' 1e10 stiffness contrast), which cost 1.6× the
-        # time (2.2× at 242 232 DOFs).  The minimiser solves only with positive definite matrices, where
-        # pivoting is not needed for stability (Cholesky's), and a factorisation whose pivots are all
-        # positive certifies the matrix positive definite to its backward error; for an indefinite tangent
-        # the count of negative pivots is its inertia (Sylvester; tests/test_minimise.py)
-        defaults["mat_mumps_cntl_1"] = 0.0
-    for key, value in defaults.items():
+    for key, value in defaults.items():  # the whole matrix, also in parallel
         if not opts.hasName(prefix + key):
             opts.setValue(prefix + key, value)
     ksp = PETSc.KSP().create(comm)

@@ -133,8 +133,7 @@ def test_shifting_again_after_a_solve_equals_a_fresh_tangent_shifted():
     """The inertia correction raising its shift: shift(δ₂) after a solve with shift(δ₁) resets the diagonal from
     the saved unshifted one with the constraints kept, and the next solve refactorises.  The update equals that
     of a freshly evaluated tangent shifted by δ₂ to 1e-14 relative (the same matrix; measured: identical),
-    differs from the δ₁ update (by 1e-3 relative at least), and costs one factorisation, not an evaluation
-    (two where the shifted matrix is still indefinite: the solve refactorises it with pivoting).
+    differs from the δ₁ update (by 1e-3 relative at least), and costs one factorisation, not an evaluation.
     The scale S bounds each free DOF's absolute row sum Σ_j |K_ij| (numpy on the dense tangent,
     independently), within a factor 2 (element sums), so K + δS is positive definite for δ = 1.001 at this
     random state (numpy's lowest eigenvalue); it is zero on the constrained DOFs.  A negative or NaN δ:
@@ -145,19 +144,15 @@ def test_shifting_again_after_a_solve_equals_a_fresh_tangent_shifted():
     K = np.array([pb.tangent_times(np.eye(pb.n_dofs)[i]) for i in range(pb.n_dofs)])
     S = pb.shift(1e-2)
     du1 = pb.solve_linear(-out["residual"])
-    indefinite = pb.factorise()[0] > 0  # (held: no new factorisation)
     pb.shift(1.0)
     du2 = pb.solve_linear(-out["residual"])
-    indefinite += pb.factorise()[0] > 0
     evaluations = pb.timings["evaluations"]
     out = pb.evaluate(U, 1.0, order=2)
     pb.shift(1.0)
     fresh = pb.solve_linear(-out["residual"])
-    indefinite += pb.factorise()[0] > 0
     assert np.linalg.norm(du2 - fresh) <= 1e-14 * np.linalg.norm(fresh)
     assert np.linalg.norm(du2 - du1) >= 1e-3 * np.linalg.norm(du1)
-    # one factorisation per shift, and one more for a solve with an indefinite matrix (with pivoting)
-    assert (evaluations, pb.timings["factorisations"]) == (1, 3 + indefinite)
+    assert (evaluations, pb.timings["factorisations"]) == (1, 3)
     free = np.zeros(pb.n_dofs, bool)
     free[pb.free] = True
     Kf = K[np.ix_(free, free)]

@@ -173,10 +173,9 @@ def test_negative_curvature_is_found_with_a_shift_far_beyond_the_negative_eigenv
 
 
 @pytest.mark.parametrize("times", [0.5, 1.2, 5.0, 10.0])
-def test_inertia_of_the_unpivoted_ldlt_counts_the_negative_eigenvalues(times):
-    """MUMPS factorises the symmetric tangent without numerical pivoting (CNTL(1) = 0; Problem's defaults):
-    its inertia must still be Sylvester's.  The straight column shortened by δ = (0.5, 1.2, 5, 10) δ_E has
-    0, 1, 2, 3 negative eigenvalues (the Euler modes n with n² δ_E < δ); the count of negative pivots equals
+def test_inertia_of_the_ldlt_factorisation_counts_the_negative_eigenvalues(times):
+    """The inertia of MUMPS's LDLᵀ factorisation is Sylvester's: the straight column shortened by
+    δ = (0.5, 1.2, 5, 10) δ_E has 0, 1, 2, 3 negative eigenvalues (the Euler modes n with n² δ_E < δ); the count of negative pivots equals
     numpy's count of negative eigenvalues of the dense tangent on the free DOFs, exactly, and no pivot is
     zero."""
     sec = circular_section(1e-2)
@@ -192,26 +191,3 @@ def test_inertia_of_the_unpivoted_ldlt_counts_the_negative_eigenvalues(times):
     assert n_neg == int(np.floor(np.sqrt(times)))
     assert pb.factorise() == (n_neg, 0)
 
-
-def test_a_solve_with_an_indefinite_tangent_is_refactorised_with_pivoting():
-    """A solve with the indefinite tangent (Newton's iteration, arc-length) refactorises it with MUMPS's
-    threshold pivoting (unpivoted LDLᵀ is stable for positive definite matrices only): the column at 10 δ_E
-    (3 negative eigenvalues) costs two factorisations, its update equals numpy's dense solve to 1e-10
-    relative, and a second solve with the same tangent costs none."""
-    sec = circular_section(1e-2)
-    delta = 10 * np.pi**2 * sec.I3 / sec.A
-    s, sec, nodes = _column(delta)
-    pb = Problem(s)
-    U0 = np.zeros((pb.n_nodes, 4))
-    U0[:, 0] = -delta * s.model.X[:, 0]
-    U0[:, 1] = 1e-3 * np.sin(np.pi * s.model.X[:, 0])
-    out = pb.evaluate(U0, 1.0, order=2)
-    free = np.asarray(pb.free)
-    K = np.array([pb.tangent_times(np.eye(pb.n_dofs)[i]) for i in free])[:, free]
-    ref = np.linalg.solve(K, -out["residual"][free])
-    du = pb.solve_linear(-out["residual"])
-    assert pb.factorise()[0] == 3
-    assert np.linalg.norm(du[free] - ref) <= 1e-10 * np.linalg.norm(ref)
-    assert pb.timings["factorisations"] == 2
-    pb.solve_linear(out["residual"])
-    assert pb.timings["factorisations"] == 2
