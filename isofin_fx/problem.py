@@ -18,7 +18,7 @@ from .kernels import element_kernel, rebase_frames
 from .model import ROLES, element_groups
 from .scene import EFFECTS, infer_effects, split_effects
 
-_SHIFT_FLOOR = 1e-3  # the least shift scale of a DOF, × the median of its field's (Problem.shift_scale)
+_SHIFT_FLOOR = 1e-3  # the least shift scale of a DOF, × the median |K_ii| of its field (Problem.shift_scale)
 
 
 class Problem:
@@ -496,32 +496,22 @@ class Problem:
 
     def shift_scale(self):
         """The scale S of :meth:`shift` (n_dofs,), global DOF order, zero on constrained DOFs: each free DOF's
-        absolute row sum Σ_j |K_ij| of the element tangents (an upper bound of the assembled row's), floored at
-        _SHIFT_FLOOR × its median over the DOF's field (one median for the translations, one for the twist),
-        from the tangent held (that of the last order-2 :meth:`evaluate`; its unshifted diagonal is saved on
-        the first call).
+        own stiffness |K_ii|, floored at _SHIFT_FLOOR × the median |K_ii| of its field (one median for the
+        translations, one for the twist), from the tangent held (that of the last order-2 :meth:`evaluate`;
+        its unshifted diagonal is saved on the first call).
 
-        Scaled per DOF (Marquardt 1963; Moré 1978, §4): the junction arcs and strips are ~1e10 times stiffer
-        than fibre bending, so a shift of one stiffness for every DOF either leaves a negative curvature of a
-        stiff junction uncorrected or, large enough to correct it, freezes the soft fibres.  By the row sum,
-        not the diagonal: K + δS is diagonally dominant, so positive definite, for every δ > 1 (Gershgorin; for
-        the element tangents, the end-moment terms of a scene with moments aside),
-        whereas a diagonal of material and geometric stiffness that nearly cancel under compression gave a
-        shift too small for any δ (the 3000-fibre network: indefinite at δ = 1e6).  The floor keeps DOFs of
-        near-zero stiffness (a twist without torsion) in the shift."""
+        A diagonal scaling (Marquardt 1963; Moré 1978, §4): the junction arcs and strips are ~1e10 times
+        stiffer than fibre bending, so a shift of one stiffness for every DOF either leaves a negative
+        curvature of a stiff junction uncorrected or, large enough to correct it, freezes the soft fibres;
+        scaled per DOF, δ is the shift relative to each DOF's own stiffness.  The floor keeps DOFs of near-zero
+        stiffness (a twist without torsion) in the shift."""
         self._check_open()
         if not hasattr(self, "_bc_applied"):
             raise RuntimeError("shift needs the tangent of an order-2 evaluate()")
         if self._unshifted is None:  # (the constraints leave the free DOFs' diagonal as assembled)
             self._unshifted = assembly.get_diagonal(self.A, self._diagonal)
-            rows = np.zeros(self.n_dofs)
-            for k, (g, buf) in enumerate(zip(self.groups, self._buffers)):
-                lo, hi = self.layout.element_ranges[k]
-                idx = (g.cells[lo:hi, :, None] * self.bs + np.arange(self.bs)).ravel()
-                rows += np.bincount(idx, np.abs(buf["Ke"][lo:hi]).sum(axis=2).ravel(), self.n_dofs)
-            if self.comm.size > 1:
-                rows = self.comm.allreduce(rows)
-            d = rows.reshape(self.n_nodes, self.bs)
+            self._diagonal.array[:] = self._unshifted
+            d = np.abs(assembly.to_global_array(self.layout, self._diagonal)).reshape(self.n_nodes, self.bs)
             free = np.zeros(self.n_dofs, bool)
             free[self.free] = True
             free = free.reshape(self.n_nodes, self.bs)
@@ -535,8 +525,8 @@ class Problem:
 
     def shift(self, delta):
         """Shift the tangent held (that of the last order-2 :meth:`evaluate`): A ← K + δ S on the free DOFs,
-        S = diag(s) of :meth:`shift_scale` (each DOF's absolute row sum: δ is dimensionless).  Positive
-        definite for every δ > 1 where K is not (the inertia correction of :func:`~isofin_fx.solvers.minimise`).
+        S = diag(s) of :meth:`shift_scale` (each DOF's own stiffness: δ is dimensionless).  Positive definite
+        for a large enough δ where K is not (the inertia correction of :func:`~isofin_fx.solvers.minimise`).
 
         It may be called again after :meth:`solve_linear` with another δ: the diagonal is then set from the
         unshifted one saved at the first call, the constraints stay applied (unit diagonal), and the next

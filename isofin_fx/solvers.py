@@ -188,8 +188,8 @@ def _balanced(problem, out):
     return net <= _BALANCE * float(np.abs(out["f_int"][problem.fixed]).sum())
 
 
-_DELTA_0 = 1e-10    # first inertia-correction shift δ (× each DOF's absolute row sum, Problem.shift_scale)
-_DELTA_MAX = 1e6    # K + δS is positive definite for δ > 1 (Gershgorin): indefinite at this δ, the tangent is broken
+_DELTA_0 = 1e-10    # first inertia-correction shift δ (× each DOF's stiffness, Problem.shift_scale)
+_DELTA_MAX = 1e6    # a shift beyond this means no descent is possible
 
 
 def _corrected_step(problem, g, memory, correct=True):
@@ -211,8 +211,7 @@ def _corrected_step(problem, g, memory, correct=True):
             return problem.solve_linear(g), delta, neg0, n
         if delta >= _DELTA_MAX:
             raise FloatingPointError(f"the Hessian stays indefinite up to the shift {delta:.1e} × its "
-                                     "absolute row sums (positive definite beyond 1 in exact arithmetic: "
-                                     "a tangent with NaN or overflow?)")
+                                     "diagonal")
         delta = (max(memory / 3, _DELTA_0) if delta == 0 else (8 if memory else 100) * delta)
 
 

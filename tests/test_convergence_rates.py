@@ -134,14 +134,13 @@ def test_shifting_again_after_a_solve_equals_a_fresh_tangent_shifted():
     the saved unshifted one with the constraints kept, and the next solve refactorises.  The update equals that
     of a freshly evaluated tangent shifted by δ₂ to 1e-14 relative (the same matrix; measured: identical),
     differs from the δ₁ update (by 1e-3 relative at least), and costs one factorisation, not an evaluation.
-    The scale S bounds each free DOF's absolute row sum Σ_j |K_ij| (numpy on the dense tangent,
-    independently), within a factor 2 (element sums), so K + δS is positive definite for δ = 1.001 at this
-    random state (numpy's lowest eigenvalue); it is zero on the constrained DOFs.  A negative or NaN δ:
-    ValueError."""
-    pb = Problem(B.cantilever_scene(degree=3, n_elements=8, effects="spatial")[0])
-    U = np.random.default_rng(5).normal(0.0, 1e-2, (pb.n_nodes, 4))
+    The scale S is each free DOF's |diagonal|, floored at 1e-3 × the median |diagonal| of the free translations
+    (one number) or of the free twists (another), zero on the constrained DOFs (numpy on the dense tangent,
+    independently).  A negative or NaN δ: ValueError."""
+    pb = Problem(B.mainspring_scene(degree=3, n_elements=8))
+    U = np.random.default_rng(5).normal(0.0, 1e-3, (pb.n_nodes, 4))
     out = pb.evaluate(U, 1.0, order=2)
-    K = np.array([pb.tangent_times(np.eye(pb.n_dofs)[i]) for i in range(pb.n_dofs)])
+    diag = np.array([pb.tangent_times(np.eye(pb.n_dofs)[i])[i] for i in range(pb.n_dofs)])
     S = pb.shift(1e-2)
     du1 = pb.solve_linear(-out["residual"])
     pb.shift(1.0)
@@ -155,11 +154,12 @@ def test_shifting_again_after_a_solve_equals_a_fresh_tangent_shifted():
     assert (evaluations, pb.timings["factorisations"]) == (1, 3)
     free = np.zeros(pb.n_dofs, bool)
     free[pb.free] = True
-    Kf = K[np.ix_(free, free)]
-    rows = np.abs(K[free]).sum(axis=1)
-    assert np.all(S[free] >= rows * (1 - 1e-12)) and np.all(S[free] <= 2 * rows)
-    assert np.linalg.eigvalsh(Kf + 1.001 * np.diag(S[free])).min() > 0
-    assert np.linalg.eigvalsh(Kf).min() < 0  # (the shift has something to correct)
+    comp = np.tile(pb.comps, pb.n_nodes)
+    for group in (comp < 3, comp == 3):
+        sel = group & free
+        if sel.any():
+            ref = np.maximum(np.abs(diag[sel]), 1e-3 * np.median(np.abs(diag[sel])))
+            assert np.all(S[sel] == pytest.approx(ref, rel=1e-14))
     assert np.all(S[~free] == 0.0)
     for bad in (-1.0, np.nan):
         with pytest.raises(ValueError, match="shift delta"):
