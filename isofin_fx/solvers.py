@@ -51,8 +51,8 @@ class NewtonOptions:
     ``max_iter``: a cap on the iterations of one step.  A step fails (and is cut back: halved, at most
     ``max_cuts`` times in a row) where no descent is left — no step lowers Π beyond its round-off, or the
     lowest Π of the iterates has not fallen beyond its round-off in the last 50 iterations — or at the cap;
-    after a success the increment grows by ``growth`` up to the nominal one.  ``predictor``: secant extrapolation from the last two converged steps (kept only if it does not
-    raise the total energy).
+    after a success the increment grows by ``growth`` up to the nominal one.  ``predictor``: secant
+    extrapolation from the last two converged steps (kept only if it does not raise the total energy).
 
     ``rebase``: after each converged step (:func:`solve`, :func:`arc_length`), when a tangent has turned past
     this cosine from its frame's, all frames are rebased onto the current directors
@@ -351,7 +351,7 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
         recheck = False
         if it == opt.max_iter:
             break
-        E0 = _total(out)
+        E0 = E_it
         if stationary and not stable:  # a saddle: leave it along negative curvature
             t0 = time.perf_counter()
             v, curv, nf = _negative_curvature(problem, problem.shift_scale(), delta)

@@ -141,6 +141,21 @@ def test_a_start_exactly_at_an_unstable_equilibrium_is_left_for_a_stable_buckled
     assert mid == pytest.approx(2 / np.pi * np.sqrt(delta - d_e), rel=0.05)
 
 
+def _straight_column_tangent(times):
+    """The column of :func:`_column` shortened by ``times`` × Euler's δ_E, at its straight, uniformly
+    compressed state: (Problem with that tangent held, free DOFs, the dense tangent on them)."""
+    sec = circular_section(1e-2)
+    delta = times * np.pi**2 * sec.I3 / sec.A
+    s = _column(delta)[0]
+    pb = Problem(s)
+    U0 = np.zeros((pb.n_nodes, 4))
+    U0[:, 0] = -delta * s.model.X[:, 0]
+    pb.evaluate(U0, 1.0, order=2)
+    free = np.asarray(pb.free)
+    K = np.array([pb.tangent_times(np.eye(pb.n_dofs)[i]) for i in free])[:, free]
+    return pb, free, K
+
+
 def test_negative_curvature_is_found_with_a_shift_far_beyond_the_negative_eigenvalue():
     """The column at 1.2 δ_E, straight (one negative generalised eigenvalue μ₁ of K v = μ S v, S the shift
     scale): with K + δS factorised at δ = 1000 |μ₁| (the inertia correction's shift can exceed |μ₁| by far),
@@ -149,15 +164,7 @@ def test_negative_curvature_is_found_with_a_shift_far_beyond_the_negative_eigenv
     Rayleigh quotient μ₁ and the direction of the eigenvector, both to 1e-6 (numpy's dense generalised
     eigenproblem, independently), in at most 12 factorisations."""
     from isofin_fx.solvers import _negative_curvature
-    sec = circular_section(1e-2)
-    delta = 1.2 * np.pi**2 * sec.I3 / sec.A
-    s, sec, nodes = _column(delta)
-    pb = Problem(s)
-    U0 = np.zeros((pb.n_nodes, 4))
-    U0[:, 0] = -delta * s.model.X[:, 0]
-    pb.evaluate(U0, 1.0, order=2)
-    free = np.asarray(pb.free)
-    K = np.array([pb.tangent_times(np.eye(pb.n_dofs)[i]) for i in free])[:, free]
+    pb, free, K = _straight_column_tangent(1.2)
     S = pb.shift_scale()
     Sf = S[free]
     mu, V = np.linalg.eigh(K / np.sqrt(np.outer(Sf, Sf)))
@@ -175,18 +182,10 @@ def test_negative_curvature_is_found_with_a_shift_far_beyond_the_negative_eigenv
 @pytest.mark.parametrize("times", [0.5, 1.2, 5.0, 10.0])
 def test_inertia_of_the_ldlt_factorisation_counts_the_negative_eigenvalues(times):
     """The inertia of MUMPS's LDLᵀ factorisation is Sylvester's: the straight column shortened by
-    δ = (0.5, 1.2, 5, 10) δ_E has 0, 1, 2, 3 negative eigenvalues (the Euler modes n with n² δ_E < δ); the count of negative pivots equals
-    numpy's count of negative eigenvalues of the dense tangent on the free DOFs, exactly, and no pivot is
-    zero."""
-    sec = circular_section(1e-2)
-    delta = times * np.pi**2 * sec.I3 / sec.A
-    s, sec, nodes = _column(delta)
-    pb = Problem(s)
-    U0 = np.zeros((pb.n_nodes, 4))
-    U0[:, 0] = -delta * s.model.X[:, 0]
-    pb.evaluate(U0, 1.0, order=2)
-    free = np.asarray(pb.free)
-    K = np.array([pb.tangent_times(np.eye(pb.n_dofs)[i]) for i in free])[:, free]
+    δ = (0.5, 1.2, 5, 10) δ_E has 0, 1, 2, 3 negative eigenvalues (the Euler modes n with n² δ_E < δ); the
+    count of negative pivots equals numpy's count of negative eigenvalues of the dense tangent on the free
+    DOFs, exactly, and no pivot is zero."""
+    pb, free, K = _straight_column_tangent(times)
     n_neg = int((np.linalg.eigvalsh(0.5 * (K + K.T)) < 0).sum())
     assert n_neg == int(np.floor(np.sqrt(times)))
     assert pb.factorise() == (n_neg, 0)
