@@ -1,4 +1,5 @@
-"""Node/DOF layout, PETSc BAIJ matrices and ghosted vectors, element insertion, Dirichlet rows.
+"""Node/DOF layout, PETSc BAIJ matrices (and, on one process, an AIJ matrix filled by numba) and ghosted
+vectors, element insertion, Dirichlet rows.
 
 Numbering.  *Global* node indices are the caller's (the model's node table, 0 .. n_nodes_global-1).  *Local*
 node indices number this rank's owned nodes first, then its ghosts; the DOFs of local node ``i`` are
@@ -229,6 +230,109 @@ def add_element_matrices(A: PETSc.Mat, cells_local, Ke) -> None:
         A.setValuesBlockedLocalRCV(cells, cells, Ke, PETSc.InsertMode.ADD_VALUES)
 
 
+@dataclass
+class CSRMatrix:
+    """A serial AIJ matrix whose value array numba fills directly (:func:`add_element_matrices_csr`), for
+    PETSc's own sparse Cholesky, which takes AIJ but not block-symmetric SBAIJ.  Inserting element matrices
+    through PETSc costs 4× more for AIJ than for SBAIJ (every entry of a 4×4 block by itself, a binary
+    search each); here the element matrices are read in order and each row of a node block goes to its
+    precomputed place (bs consecutive values).
+
+    A: the matrix (scalar CSR with block size bs, on the array ``values``); values: (nnz,) that array;
+    targets: per cell group of the layout, (n_el, bs·nen, nen) int64: the value index of entry
+    (row, b·bs) of each element matrix, entries (row, b·bs + c) following it."""
+
+    A: PETSc.Mat
+    values: np.ndarray
+    targets: list
+
+
+@numba.njit(cache=True)
+def _expand_blocks(offsets, cols, bs):
+    """Scalar CSR (row offsets, columns) of a block pattern with sorted block columns."""
+    n = offsets.shape[0] - 1
+    ai = np.empty(n * bs + 1, dtype=np.int32)
+    aj = np.empty(offsets[n] * bs * bs, dtype=np.int32)
+    for i in range(n):
+        nb = offsets[i + 1] - offsets[i]
+        for c in range(bs):
+            start = offsets[i] * bs * bs + c * nb * bs
+            ai[i * bs + c] = start
+            for k in range(nb):
+                for c2 in range(bs):
+                    aj[start + k * bs + c2] = cols[offsets[i] + k] * bs + c2
+    ai[n * bs] = offsets[n] * bs * bs
+    return ai, aj
+
+
+@numba.njit(cache=True)
+def _targets(offsets, cols, cells, bs):
+    """:attr:`CSRMatrix.targets` of one cell group."""
+    n_el, nen = cells.shape
+    out = np.empty((n_el, bs * nen, nen), dtype=np.int64)
+    for e in range(n_el):
+        for a in range(nen):
+            i = cells[e, a]
+            row = cols[offsets[i]:offsets[i + 1]]
+            for b in range(nen):
+                k = np.searchsorted(row, cells[e, b])
+                for c in range(bs):
+                    out[e, a * bs + c, b] = offsets[i] * bs * bs + c * row.shape[0] * bs + k * bs
+    return out
+
+
+def create_csr_matrix(layout: DofLayout) -> CSRMatrix:
+    """Zero-filled :class:`CSRMatrix` with the node couplings of all cell groups of a one-process layout (the
+    sparsity pattern of :func:`create_matrix`, expanded to scalar entries; the full matrix, both
+    triangles).  Element matrices go in by :func:`add_element_matrices_csr`, other blocks by
+    :func:`add_element_matrices` (the matrix carries the blocked local-to-global map)."""
+    if layout.comm.size != 1:
+        raise ValueError("create_csr_matrix is for one process; use create_matrix in parallel")
+    if layout.sparsity is None:
+        layout.sparsity = _dolfinx.sparsity_pattern(layout.comm, layout.imap, layout.bs, layout.cells,
+                                                    np.arange(layout.n_owned, dtype=np.int32))
+    _, offsets, cols = _dolfinx.sparsity_rows(layout.sparsity)
+    offsets = np.asarray(offsets, dtype=np.int64)
+    cols = np.asarray(cols, dtype=np.int64).copy()
+    for i in range(len(offsets) - 1):  # (dolfinx sorts them; the targets rely on it)
+        cols[offsets[i]:offsets[i + 1]].sort()
+    bs, n = layout.bs, len(offsets) - 1
+    ai, aj = _expand_blocks(offsets, cols, bs)
+    values = np.zeros(len(aj), dtype=PETSc.ScalarType)
+    A = PETSc.Mat().createAIJWithArrays((n * bs, n * bs), (ai.astype(PETSc.IntType), aj.astype(PETSc.IntType),
+                                                           values), comm=PETSc.COMM_SELF)
+    A.setBlockSize(bs)  # (petsc4py 3.18's createAIJWithArrays ignores its bsize)
+    lg = PETSc.LGMap().create(layout.petsc_index[layout.local_to_global].astype(PETSc.IntType), bsize=bs,
+                              comm=PETSc.COMM_SELF)
+    A.setLGMap(lg, lg)
+    lg.destroy()
+    return CSRMatrix(A, values, [_targets(offsets, cols, np.ascontiguousarray(c, dtype=np.int64), bs)
+                                 for c in layout.cells])
+
+
+@numba.njit(cache=True)
+def _scatter_matrices(values, targets, Ke):
+    n_el, nd, nen = targets.shape
+    bs = nd // nen
+    for e in range(n_el):
+        for r in range(nd):
+            for b in range(nen):
+                at = targets[e, r, b]
+                for c in range(bs):
+                    values[at + c] += Ke[e, r, b * bs + c]
+
+
+def add_element_matrices_csr(M: CSRMatrix, group: int, Ke) -> None:
+    """Add the element matrices Ke (n_el, bs·nen, bs·nen) of cell group ``group`` of the layout into the
+    :class:`CSRMatrix` M (ADD; node-major as in :func:`add_element_matrices`; both triangles are added, so
+    Ke must be whole); call ``finish_matrix(M.A)`` after the last group."""
+    t = M.targets[group]
+    if np.shape(Ke) != t.shape[:2] + (t.shape[1],):
+        raise ValueError(f"Ke: expected shape {t.shape[:2] + (t.shape[1],)} for cell group {group}, got "
+                         f"{np.shape(Ke)}")
+    _scatter_matrices(M.values, t, np.ascontiguousarray(Ke, dtype=np.float64))
+
+
 def finish_matrix(A: PETSc.Mat) -> None:
     """Final assembly of A (communicates off-process rows)."""
     A.assemble()
@@ -269,8 +373,9 @@ def apply_dirichlet(A: PETSc.Mat, b, dofs_local, values=None, diag: float = 1.0)
     values: prescribed values at dofs_local, one per DOF or one for all (default zero, as for Newton
     increments); they enter b only, so they are unused when b is None.
 
-    On an SBAIJ matrix (which PETSc cannot ``MatZeroRowsColumns`` in parallel) the values must be zero; the
-    rows and columns are then zeroed by a symmetric diagonal scaling and the diagonal set.
+    On an SBAIJ matrix (which PETSc cannot ``MatZeroRowsColumns`` in parallel) the values must be zero, and
+    the rows and columns are zeroed by a symmetric diagonal scaling and the diagonal set; so they are on
+    any matrix when b is None.
     With c the constrained and f the free DOFs, this does (PETSc ``MatZeroRowsColumns``):
         b_f -= A_fc values,   A_cf = 0, A_fc = 0, A_cc = diag * I,   b_c = diag * values,
     so A stays symmetric and the solution has x_c = values.  The sparsity pattern is kept (zeros stay stored).
@@ -289,8 +394,9 @@ def apply_dirichlet(A: PETSc.Mat, b, dofs_local, values=None, diag: float = 1.0)
     dofs, idx = np.unique(dofs, return_index=True)
     dofs = dofs.astype(PETSc.IntType)
     x = None
-    if A.getType().endswith("sbaij"):  # PETSc has no MatZeroRowsColumns for MPISBAIJ: A ← M A M + diag (I − M)
-        if values is not None and np.any(values):
+    if b is None or A.getType().endswith("sbaij"):  # A ← M A M + diag (I − M), O(nnz): PETSc has no
+        # MatZeroRowsColumns for MPISBAIJ, and on AIJ it took 5× longer (5.4 ms on a 684 320-entry tangent)
+        if values is not None and np.any(values) and b is not None:
             raise ValueError("apply_dirichlet on a symmetric-block (SBAIJ) matrix takes zero values only")
         mask = A.createVecLeft()
         mask.set(1.0)

@@ -18,6 +18,7 @@ from .kernels import element_kernel, rebase_frames
 from .model import ROLES, element_groups
 from .scene import EFFECTS, infer_effects, split_effects
 
+_PETSC_CHOLESKY_MAX = 40_000  # DOFs up to which one process factorises by PETSc's sparse Cholesky (Problem)
 _SHIFT_FLOOR = 1e-3  # the least shift scale of a DOF, × the median |K_ii| of its field (Problem.shift_scale)
 
 
@@ -31,9 +32,15 @@ class Problem:
         :mod:`isofin_fx.scene`.  ``dof_set`` and ``linearised`` hold its two parts.
     n_gauss : Gauss points per knot span (default p + 1).
     comm : MPI communicator.
-    prefix : PETSc options prefix of the linear solver (default MUMPS LDLᵀ, ``pc_type cholesky``, on the
-        SBAIJ tangent: the symmetric indefinite factorisation whose inertia — the count of negative pivots,
-        :meth:`factorise` — tells a stable state from an unstable one, at about half the flops of LU).
+    prefix : PETSc options prefix of the linear solver.  A symmetric tangent is factorised as LDLᵀ
+        (``pc_type cholesky``), whose inertia — the count of negative pivots, :meth:`factorise` — tells a
+        stable state from an unstable one: on one process and up to ``_PETSC_CHOLESKY_MAX`` DOFs by PETSc's
+        own sparse Cholesky (quotient minimum degree ordering) on an AIJ tangent that numba fills
+        (:class:`~isofin_fx.assembly.CSRMatrix`), otherwise by MUMPS on the SBAIJ tangent (``factor``:
+        "petsc" or "mumps").  On a 19 776-DOF network PETSc's took 17 ms per factorisation against MUMPS's
+        44 ms, on 48 604 DOFs about the same, on 114 292 DOFs twice MUMPS's (docs/performance.md): for the
+        fibre networks' chains of small fronts MUMPS's multifrontal overhead dominates until the fronts of
+        larger networks grow.  An unsymmetric tangent (3-D end moments) goes to MUMPS's LU on BAIJ.
 
     ``timings`` accumulates wall time [s] over the problem's life: ``kernel`` (the element kernels of
     :meth:`evaluate`), ``assembly`` (the rest of :meth:`evaluate`: residual and tangent assembly, end
@@ -73,13 +80,17 @@ class Problem:
                 g.coef[:, 1:] = 0.0
         self.layout = assembly.create_layout(comm, self.n_nodes, self.bs, self._cell_groups())
         # non-conservative end moments (3-D dead and follower couples) have an unsymmetric load stiffness:
-        # BAIJ and LU for them, SBAIJ and LDLᵀ (with its inertia) otherwise
+        # BAIJ and LU for them, LDLᵀ (with its inertia) otherwise: PETSc's on AIJ for one process and up to
+        # _PETSC_CHOLESKY_MAX DOFs, MUMPS's on SBAIJ beyond (see the class docstring)
         self.symmetric = not self.couples
-        self.A = assembly.create_matrix(self.layout, symmetric=self.symmetric)
+        self.factor = ("petsc" if comm.size == 1 and self.symmetric and self.n_dofs <= _PETSC_CHOLESKY_MAX
+                       else "mumps")
+        self._csr = assembly.create_csr_matrix(self.layout) if self.factor == "petsc" else None
+        self.A = self._csr.A if self._csr else assembly.create_matrix(self.layout, symmetric=self.symmetric)
         self.b = assembly.create_vector(self.layout)
         self.x = self.b.duplicate()
         self._diagonal = self.A.createVecLeft()  # work Vec of shift()
-        self.ksp = _direct_solver(comm, self.A, prefix, self.symmetric)
+        self.ksp = _direct_solver(comm, self.A, prefix, self.symmetric, self.factor)
         self._petsc = (self.ksp, self.A, self.b, self.x, self._diagonal)
         self._finalizer = weakref.finalize(self, _destroy, self._petsc) if comm.size == 1 else None
         if self._finalizer is not None:
@@ -295,7 +306,9 @@ class Problem:
                 idx = (g.cells[sl, :, None] * self.bs + np.arange(self.bs)).ravel()  # node-major, as Fe
                 f_int += np.bincount(idx, Fe.ravel(), self.n_dofs)
                 f_abs += np.bincount(idx, np.abs(Fe).ravel(), self.n_dofs)
-            if order >= 2:
+            if order >= 2 and self._csr:
+                assembly.add_element_matrices_csr(self._csr, k, Ke)
+            elif order >= 2:
                 assembly.add_element_matrices(self.A, self.layout.cells[k], Ke)
         f_couples = self._rotation_terms(U, lam, order, f_int, f_abs, energy)
         if self.comm.size > 1:
@@ -707,7 +720,7 @@ def _destroy(objs):
         o.destroy()
 
 
-def _direct_solver(comm, A, prefix, symmetric=True):
+def _direct_solver(comm, A, prefix, symmetric=True, factor="mumps"):
     opts = PETSc.Options()
     defaults = {"mat_mumps_icntl_14": 100,  # MUMPS workspace margin in % of its estimate (MUMPS's default 20):
                 # on 2 ranks a 242k-DOF network overflowed it (INFOG(1) = -9, numerical pivoting needs more)
@@ -721,7 +734,9 @@ def _direct_solver(comm, A, prefix, symmetric=True):
     ksp.setType("preonly")
     pc = ksp.getPC()
     pc.setType("cholesky" if symmetric else "lu")
-    pc.setFactorSolverType("mumps")
+    pc.setFactorSolverType(factor)
+    if factor == "petsc":
+        pc.setFactorOrdering("qmd")
     ksp.setOperators(A)
     ksp.setFromOptions()
     return ksp

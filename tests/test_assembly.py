@@ -78,6 +78,44 @@ def test_matches_scipy(bs):
     assert np.linalg.norm(asm.to_global_array(layout, b) - F) <= 1e-13 * np.linalg.norm(F)
 
 
+@pytest.mark.parametrize("bs", [1, 3, 4])
+def test_csr_matrix_matches_scipy_and_is_refilled_in_place(bs):
+    """The one-process AIJ tangent filled by numba (create_csr_matrix, add_element_matrices_csr) equals an
+    independent scipy.sparse assembly (1e-13 relative, Frobenius); refilled after zeroEntries with 2·Ke it
+    is 2K, and the factorisation that follows is of the new values (the solve halves), so PETSc sees the
+    array written behind its back once the matrix is assembled."""
+    _, n_nodes, groups, Kes, _ = random_problem(20 + bs, bs, spd=True)
+    layout = asm.create_layout(MPI.COMM_SELF, n_nodes, bs, groups)
+    M = asm.create_csr_matrix(layout)
+    assert M.A.getType() == "seqaij" and M.A.getBlockSize() == bs
+    for k, Ke in enumerate(Kes):
+        asm.add_element_matrices_csr(M, k, Ke)
+    asm.finish_matrix(M.A)
+    K, _ = scipy_system(n_nodes, bs, groups, Kes, [np.zeros((len(g), bs * g.shape[1])) for g in groups])
+    assert sps.linalg.norm(to_scipy(M.A) - K) <= 1e-13 * sps.linalg.norm(K)
+    ksp = PETSc.KSP().create(PETSc.COMM_SELF)
+    ksp.setType("preonly")
+    ksp.getPC().setType("cholesky")
+    ksp.getPC().setFactorSolverType("petsc")
+    ksp.getPC().setFactorOrdering("qmd")
+    ksp.setOperators(M.A)
+    b, x = M.A.createVecLeft(), M.A.createVecRight()
+    b.array[:] = np.arange(b.getSize()) % 7 - 3.0
+    ksp.solve(b, x)
+    x1 = x.array.copy()
+    np.testing.assert_allclose(x1, spla.spsolve(K.tocsc(), b.array), rtol=1e-8, atol=1e-10 * np.abs(x1).max())
+    M.A.zeroEntries()
+    for k, Ke in enumerate(Kes):
+        asm.add_element_matrices_csr(M, k, 2.0 * Ke)
+    asm.finish_matrix(M.A)
+    assert sps.linalg.norm(to_scipy(M.A) - 2 * K) <= 1e-13 * sps.linalg.norm(K)
+    ksp.setOperators(M.A)
+    ksp.solve(b, x)
+    np.testing.assert_allclose(x.array, x1 / 2, rtol=1e-12, atol=1e-14 * np.abs(x1).max())
+    with pytest.raises(ValueError, match="Ke: expected shape"):
+        asm.add_element_matrices_csr(M, 0, Kes[0][:, :-1])
+
+
 def test_matrix_reuse_keeps_pattern():
     _, n_nodes, groups, Kes, Fes = random_problem(11, 3)
     layout = asm.create_layout(MPI.COMM_SELF, n_nodes, 3, groups)

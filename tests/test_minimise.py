@@ -179,14 +179,26 @@ def test_negative_curvature_is_found_with_a_shift_far_beyond_the_negative_eigenv
     assert n <= 12
 
 
+@pytest.mark.parametrize("factor", ["petsc", "mumps"])
 @pytest.mark.parametrize("times", [0.5, 1.2, 5.0, 10.0])
-def test_inertia_of_the_ldlt_factorisation_counts_the_negative_eigenvalues(times):
-    """The inertia of MUMPS's LDLᵀ factorisation is Sylvester's: the straight column shortened by
+def test_inertia_of_the_ldlt_factorisation_counts_the_negative_eigenvalues(times, factor, monkeypatch):
+    """The inertia of the LDLᵀ factorisation is Sylvester's, with PETSc's sparse Cholesky (a small problem on
+    one process) as with MUMPS (forced by a zero size bound): the straight column shortened by
     δ = (0.5, 1.2, 5, 10) δ_E has 0, 1, 2, 3 negative eigenvalues (the Euler modes n with n² δ_E < δ); the
     count of negative pivots equals numpy's count of negative eigenvalues of the dense tangent on the free
-    DOFs, exactly, and no pivot is zero."""
+    DOFs, exactly, and no pivot is zero; the solve with the indefinite factorisation matches numpy's dense
+    solve to 1e-9 relative."""
+    import isofin_fx.problem as problem_module
+    if factor == "mumps":
+        monkeypatch.setattr(problem_module, "_PETSC_CHOLESKY_MAX", 0)
     pb, free, K = _straight_column_tangent(times)
+    assert pb.factor == factor
     n_neg = int((np.linalg.eigvalsh(0.5 * (K + K.T)) < 0).sum())
     assert n_neg == int(np.floor(np.sqrt(times)))
     assert pb.factorise() == (n_neg, 0)
+    rhs = np.zeros(pb.n_dofs)
+    rhs[free] = np.cos(np.arange(len(free)))
+    x = pb.solve_linear(rhs)
+    exact = np.linalg.solve(K, rhs[free])
+    assert np.abs(x[free] - exact).max() <= 1e-9 * np.abs(exact).max()
 

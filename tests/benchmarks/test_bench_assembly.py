@@ -1,4 +1,5 @@
-"""Insertion of 100k element matrices (24x24: degree 5, 4 DOFs per node) into BAIJ, vector assembly, set-up.
+"""Insertion of 100k element matrices (24x24: degree 5, 4 DOFs per node) into BAIJ and into the numba-filled AIJ
+tangent, vector assembly, set-up.
 
 Chain connectivity (consecutive elements share 5 nodes) as in one long degree-5 patch: 100,005 nodes,
 400,020 DOFs.  No timed asserts; each benchmark checks its result.
@@ -48,6 +49,23 @@ def test_bench_matrix_insertion(benchmark, chain):
     A.mult(ones, y)
     assert abs(y.sum() - Ke.sum()) <= 1e-12 * Ke.sum()
     assert A.getType() == "seqbaij"
+
+
+def test_bench_matrix_insertion_csr(benchmark, chain):
+    """The same element matrices into the one-process AIJ tangent that numba fills (create_csr_matrix)."""
+    layout, Ke, _ = chain
+    M = asm.create_csr_matrix(layout)
+
+    def insert():
+        M.A.zeroEntries()
+        asm.add_element_matrices_csr(M, 0, Ke)
+        asm.finish_matrix(M.A)
+
+    benchmark(insert)
+    ones, y = M.A.createVecs()
+    ones.set(1.0)
+    M.A.mult(ones, y)
+    assert abs(y.sum() - Ke.sum()) <= 1e-12 * abs(Ke).sum()
 
 
 def test_bench_vector_assembly(benchmark, chain):

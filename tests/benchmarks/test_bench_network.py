@@ -1,11 +1,14 @@
 """pytest-benchmark: the pieces of a Newton iteration on the reference code's Case2 network (straight,
 p = 5, h = 0.025, r = 1e-3, BIAX; 18 864 DOFs): kernels + assembly of residual and tangent, constraints +
-MUMPS factorisation + solve, and one whole iteration (issue target: < 0.2 s).  DOFs go into ``extra_info``.
+factorisation + solve, and one whole iteration (issue target: < 0.2 s), each with the factorisation a
+problem of this size gets on one process (PETSc's sparse Cholesky on the numba-filled AIJ tangent) and with
+MUMPS on the SBAIJ tangent (forced by a zero size bound).  DOFs go into ``extra_info``.
 `make bench` runs them with timings; the normal test command runs each once as a smoke test.
 """
 import numpy as np
 import pytest
 
+import isofin_fx.problem as problem_module
 from isofin_fx.boxload import box_scene
 from isofin_fx.junctions import build_model
 from isofin_fx.network import load_mat
@@ -15,15 +18,19 @@ from reference_data import reference_network
 LAM = 0.02  # 1 % biaxial strain (max_strain 0.5)
 
 
-@pytest.fixture(scope="module")
-def case2():
+@pytest.fixture(scope="module", params=["petsc", "mumps"])
+def case2(request):
     nm = build_model(load_mat(reference_network("straight", "Case2.mat")), radius=1e-3, degree=5, h=0.025)
-    pb = Problem(box_scene(nm, "BIAX", 0.5).scene)
+    with pytest.MonkeyPatch.context() as mp:
+        if request.param == "mumps":
+            mp.setattr(problem_module, "_PETSC_CHOLESKY_MAX", 0)
+        pb = Problem(box_scene(nm, "BIAX", 0.5).scene)
+    assert pb.factor == request.param
     return pb, pb.impose(np.zeros((pb.n_nodes, 4)), LAM)
 
 
 def test_case2_assembly(benchmark, case2):
-    """Energies, residual and tangent (order 2): kernels and BAIJ assembly."""
+    """Energies, residual and tangent (order 2): kernels and assembly (AIJ by numba, or SBAIJ)."""
     pb, U = case2
     out = benchmark(pb.evaluate, U, LAM, 2)
     benchmark.extra_info.update(dofs=int(pb.n_dofs))
@@ -32,7 +39,8 @@ def test_case2_assembly(benchmark, case2):
 
 
 def test_case2_factorisation_and_solve(benchmark, case2):
-    """Dirichlet constraints, MUMPS LU and the solve, for a freshly assembled tangent each round."""
+    """Dirichlet constraints, the LDLᵀ factorisation and the solve, for a freshly assembled tangent each
+    round."""
     pb, U = case2
     out = pb.evaluate(U, LAM, 2)
 
