@@ -169,10 +169,7 @@ def create_matrix(layout: DofLayout, symmetric: bool = False) -> PETSc.Mat:
     The dolfinx SparsityPattern is built on the first call and kept in ``layout.sparsity``; further matrices
     of the same topology reuse it (or reuse one matrix with ``A.zeroEntries()``).
     """
-    if layout.sparsity is None:
-        layout.sparsity = _dolfinx.sparsity_pattern(layout.comm, layout.imap, layout.bs, layout.cells,
-                                                    np.arange(layout.n_owned, dtype=np.int32))
-    A = _dolfinx.create_matrix(layout.comm, layout.sparsity, "sbaij" if symmetric else "baij")
+    A = _dolfinx.create_matrix(layout.comm, _sparsity(layout), "sbaij" if symmetric else "baij")
     if symmetric:
         # dolfinx's SBAIJ preallocation is not that of the upper triangle: the first assembly then
         # reallocated thousands of times (a 40k-DOF network: 8760 mallocs, 20 s, 45× the memory used); the
@@ -180,6 +177,14 @@ def create_matrix(layout: DofLayout, symmetric: bool = False) -> PETSc.Mat:
         A.setPreallocationNNZ(_upper_counts(layout))
         A.setOption(PETSc.Mat.Option.IGNORE_LOWER_TRIANGULAR, True)
     return A
+
+
+def _sparsity(layout: DofLayout):
+    """The layout's assembled dolfinx SparsityPattern, built on the first call and kept in ``layout.sparsity``."""
+    if layout.sparsity is None:
+        layout.sparsity = _dolfinx.sparsity_pattern(layout.comm, layout.imap, layout.bs, layout.cells,
+                                                    np.arange(layout.n_owned, dtype=np.int32))
+    return layout.sparsity
 
 
 def _upper_counts(layout: DofLayout):
@@ -288,15 +293,12 @@ def create_csr_matrix(layout: DofLayout) -> CSRMatrix:
     :func:`add_element_matrices` (the matrix carries the blocked local-to-global map)."""
     if layout.comm.size != 1:
         raise ValueError("create_csr_matrix is for one process; use create_matrix in parallel")
-    if layout.sparsity is None:
-        layout.sparsity = _dolfinx.sparsity_pattern(layout.comm, layout.imap, layout.bs, layout.cells,
-                                                    np.arange(layout.n_owned, dtype=np.int32))
-    _, offsets, cols = _dolfinx.sparsity_rows(layout.sparsity)
+    _, offsets, cols = _dolfinx.sparsity_rows(_sparsity(layout))
     offsets = np.asarray(offsets, dtype=np.int64)
-    cols = np.asarray(cols, dtype=np.int64).copy()
-    for i in range(len(offsets) - 1):  # (dolfinx sorts them; the targets rely on it)
-        cols[offsets[i]:offsets[i + 1]].sort()
-    bs, n = layout.bs, len(offsets) - 1
+    n = len(offsets) - 1
+    rows = np.repeat(np.arange(n), np.diff(offsets))
+    cols = np.asarray(cols, dtype=np.int64)[np.lexsort((cols, rows))]  # sorted in each row (the targets' search)
+    bs = layout.bs
     ai, aj = _expand_blocks(offsets, cols, bs)
     values = np.zeros(len(aj), dtype=PETSc.ScalarType)
     A = PETSc.Mat().createAIJWithArrays((n * bs, n * bs), (ai.astype(PETSc.IntType), aj.astype(PETSc.IntType),
