@@ -28,9 +28,10 @@ all faces sum to −(residual on the free DOFs): the global balance of :func:`st
 Results of a converged step (:func:`step_row`): the force on every constrained face, the nominal stress
 σ/E = F/(A E) of each loaded face (A the face area of the reference box; for SSX the shear stress on x1),
 the energies of fibres (role "fibre" only, arcs and strips excluded, §9) by term and their fractions, the
-arc and strip energies, Newton iterations and times, and ``min_tangent_cos`` (Problem.tangent_reversal
+arc and strip energies, Newton iterations and times, ``min_tangent_cos`` (Problem.tangent_reversal
 before the step's frames were rebased: the largest turn of a tangent within the step when frames are
-rebased every step, the turn from the reference with ``NewtonOptions(rebase=None)``).
+rebased every step, the turn from the reference with ``NewtonOptions(rebase=None)``) and
+``max_strip_kink`` [rad] (Problem.strip_kink: the largest kink a junction's bending strip lets through).
 
 Bridging fibres (§7): fibres whose two ends lie on two different constrained faces ("direct"), and chains
 of two fibres through one junction that join two different constrained faces ("two-fibre").  They are
@@ -368,7 +369,8 @@ def step_columns(bl):
              "frac_torsion_nobridge", "E_arc", "E_strip", "iterations", "residual", "seconds",
              "t_kernel_assembly", "t_solve", "converged_by", "factorisations", "negative_pivots",
              "negative_pivots_max", "snap", "released_energy", "failed_tries", "failed_iterations",
-             "failed_seconds", "min_tangent_cos", "min_tangent_cos_patch"]
+             "failed_seconds", "min_tangent_cos", "min_tangent_cos_patch", "max_strip_kink",
+             "max_strip_kink_patch"]
     return cols
 
 
@@ -410,6 +412,7 @@ def step_row(bl, problem, res):
                                                       "failed_seconds")})
     turn = res.timings.get("tangent_reversal")
     row["min_tangent_cos"], row["min_tangent_cos_patch"] = problem.tangent_reversal(res.U) if turn is None else turn
+    row["max_strip_kink"], row["max_strip_kink_patch"] = problem.strip_kink(res.U)
     return row
 
 
@@ -701,6 +704,7 @@ def summarise(bl, problem, rows, wall, t_setup=0.0, t_write=0.0, error=None, rep
                peak_rss_mb=_peak_rss_mb(),
                max_balance_rel=float(max((r["balance_rel"] for r in steps), default=0.0)),
                min_tangent_cos=float(min((r["min_tangent_cos"] for r in rows), default=1.0)),
+               max_strip_kink=float(max((r["max_strip_kink"] for r in rows), default=0.0)),
                converged_by={k: sum(1 for r in steps if r.get("converged_by") == k)
                              for k in sorted({r.get("converged_by", "") for r in steps})},
                bridges=[{k: v for k, v in b.items()} for b in bl.bridges],

@@ -239,8 +239,125 @@ def point_energy_planar(y, m, nA, kappa0, ka, kb, order, grad, hess):
     return Wm, Wb, 0.0
 
 
+@numba.njit(**_fast)
+def hinge_energy(xe, N1, c, EI, order, grad, hess):
+    """Energy of a straight bending strip [C, A, M] (one quadratic Bézier element) from its legs
+    a = x_A − x_C, b = x_M − x_A, fold-safe:
+
+        Π = 16 EI |a|² |b|² (1 − cos θ) Σ_g c_g/|x'_g|² = 16 EI |a × b|²/(1 + cos θ) Σ_g c_g/|x'_g|²,
+        c_g = w_g/|A1_g|³   (evaluated in the second form: no cancellation at small kinks),
+
+    which is Bauer's bending energy of the strip, Σ_g w_g ½ EI |x'_g × x''|²/(|x'_g|² |A1_g|³) with
+    x' × x'' = 4 a × b, times 2/(1 + cos θ) (θ the kink between the legs): |a × b|² = |a|²|b|² sin²θ is
+    replaced by 2 |a|²|b|² (1 − cos θ).  At small kinks (where strips work) it is Bauer's to the factor
+    1 + θ²/4, with Bauer's dependence on the legs' stretch.  Bauer's energy falls back to zero as the
+    junction folds (θ → π: the legs collinear again, x'' ∥ x'), a spurious second minimum; this one grows
+    monotonically with θ (to +∞ where the fold puts x' = 0 on a Gauss point).  Isotropic (I2 = I3) and
+    independent of the twist, as Bauer's is for a straight strip of an isotropic section.
+
+    Parameters
+    ----------
+    xe : (3, 3) current positions of C, A, M; N1 : (ng, 3) first ξ-derivatives of the element's basis at
+        the Gauss points (x'_g = N1[g] · xe); c : (ng,) w_g/|A1_g|³; EI : bending stiffness.
+    order : 0 energy only, 1 also ``grad``, 2 also ``hess``; grad : (9,), hess : (9, 9) outputs,
+        derivatives with respect to (x_C, x_A, x_M).
+    """
+    a = xe[1] - xe[0]
+    b = xe[2] - xe[1]
+    p = np.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+    q = np.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
+    d = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    pq = p * q
+    cs = d / pq  # cos θ
+    e = 1.0 + cs
+    # f = |a|²|b|²(1 − cos θ) = |a × b|²/(1 + cos θ), with |a × b| from the cross product (no cancellation
+    # at small kinks, where |a||b| − a·b would lose all digits)
+    r = np.empty(3)
+    r[0] = a[1] * b[2] - a[2] * b[1]
+    r[1] = a[2] * b[0] - a[0] * b[2]
+    r[2] = a[0] * b[1] - a[1] * b[0]
+    X = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
+    f = X / e
+    ng = N1.shape[0]
+    x1 = np.zeros((ng, 3))
+    h = 0.0
+    for g in range(ng):
+        for j in range(3):
+            for k in range(3):
+                x1[g, k] += N1[g, j] * xe[j, k]
+        h += c[g] / (x1[g, 0] ** 2 + x1[g, 1] ** 2 + x1[g, 2] ** 2)
+    W = 16.0 * EI * f * h
+    if order == 0:
+        return W
+    # in (a, b): ∇X = 2 (b × r, r × a) (= 2 (|b|² a − d b, |a|² b − d a)); ∇c = (b/pq − c a/p², a/pq − c b/q²)
+    gX = np.empty(6)
+    gc = np.empty(6)
+    gX[0] = 2.0 * (b[1] * r[2] - b[2] * r[1])
+    gX[1] = 2.0 * (b[2] * r[0] - b[0] * r[2])
+    gX[2] = 2.0 * (b[0] * r[1] - b[1] * r[0])
+    gX[3] = 2.0 * (r[1] * a[2] - r[2] * a[1])
+    gX[4] = 2.0 * (r[2] * a[0] - r[0] * a[2])
+    gX[5] = 2.0 * (r[0] * a[1] - r[1] * a[0])
+    for i in range(3):
+        gc[i] = b[i] / pq - cs * a[i] / (p * p)
+        gc[3 + i] = a[i] / pq - cs * b[i] / (q * q)
+    gfa = np.empty(6)  # ∇f = ∇X/e − X ∇c/e²
+    for i in range(6):
+        gfa[i] = gX[i] / e - X * gc[i] / (e * e)
+    L = ((-1.0, 0.0), (1.0, -1.0), (0.0, 1.0))  # ∂(a, b)/∂(x_C, x_A, x_M), per node
+    gf = np.empty(9)
+    gh = np.zeros(9)
+    for j in range(3):
+        for i in range(3):
+            gf[3 * j + i] = L[j][0] * gfa[i] + L[j][1] * gfa[3 + i]
+    for g in range(ng):
+        n2 = x1[g, 0] ** 2 + x1[g, 1] ** 2 + x1[g, 2] ** 2
+        for j in range(3):
+            for i in range(3):
+                gh[3 * j + i] -= 2.0 * c[g] * N1[g, j] * x1[g, i] / (n2 * n2)
+    for i in range(9):
+        grad[i] = 16.0 * EI * (h * gf[i] + f * gh[i])
+    if order == 1:
+        return W
+    # ∇²f = ∇²X/e − (∇X ∇cᵀ + ∇c ∇Xᵀ)/e² + X (2 ∇c ∇cᵀ/e³ − ∇²c/e²)
+    H = np.empty((6, 6))
+    p2, q2 = p * p, q * q
+    for i in range(6):
+        for k in range(6):
+            H[i, k] = -(gX[i] * gc[k] + gc[i] * gX[k]) / (e * e) + 2.0 * X * gc[i] * gc[k] / (e * e * e)
+    for i in range(3):
+        for k in range(3):
+            dik = 1.0 if i == k else 0.0
+            hXaa = 2.0 * (q2 * dik - b[i] * b[k])
+            hXbb = 2.0 * (p2 * dik - a[i] * a[k])
+            hXab = 2.0 * (2.0 * a[i] * b[k] - b[i] * a[k] - d * dik)
+            hcaa = -(b[i] * a[k] + a[i] * b[k]) / (p2 * pq) + 3.0 * cs * a[i] * a[k] / (p2 * p2) - cs * dik / p2
+            hcbb = -(a[i] * b[k] + b[i] * a[k]) / (q2 * pq) + 3.0 * cs * b[i] * b[k] / (q2 * q2) - cs * dik / q2
+            hcab = dik / pq - b[i] * b[k] / (pq * q2) - a[i] * a[k] / (pq * p2) + cs * a[i] * b[k] / (p2 * q2)
+            H[i, k] += hXaa / e - X * hcaa / (e * e)
+            H[3 + i, 3 + k] += hXbb / e - X * hcbb / (e * e)
+            H[i, 3 + k] += hXab / e - X * hcab / (e * e)
+    for i in range(3):
+        for k in range(3):
+            H[3 + k, i] = H[i, 3 + k]
+    for j in range(3):
+        for l in range(3):
+            for i in range(3):
+                for m in range(3):
+                    Hf = (L[j][0] * (L[l][0] * H[i, m] + L[l][1] * H[i, 3 + m])
+                          + L[j][1] * (L[l][0] * H[3 + i, m] + L[l][1] * H[3 + i, 3 + m]))
+                    Hh = 0.0  # ∇²h: Σ_g c_g N1_j N1_l (8 x' x'ᵀ/|x'|⁶ − 2 I/|x'|⁴)
+                    for g in range(ng):
+                        n2 = x1[g, 0] ** 2 + x1[g, 1] ** 2 + x1[g, 2] ** 2
+                        Hh += c[g] * N1[g, j] * N1[g, l] * (8.0 * x1[g, i] * x1[g, m] / (n2 * n2 * n2)
+                                                            - (2.0 / (n2 * n2) if i == m else 0.0))
+                    hess[3 * j + i, 3 * l + m] = 16.0 * EI * (h * Hf + gf[3 * j + i] * gh[3 * l + m]
+                                                              + gh[3 * j + i] * gf[3 * l + m] + f * Hh)
+    return W
+
+
 @numba.njit(parallel=True, **_fast)
-def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, comps, order, Ke, Fe, En):
+def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, hinge, comps, order, Ke, Fe, En):
     """Residuals, tangents and energies of all elements of one group.
 
     Parameters
@@ -254,6 +371,8 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, comps, order, K
     F : (n_el, ng, 4) frame data: T'·A2, T'·A3 of the frame, its twist offset and torsion offset (ψ enters
         as ψ − F[2], ψ' as ψ' + F[3]); (M2/nA, M3/nA, 0, 0) for the reference frame (see :func:`rebase_frames`).
     coef : (n_el, 4) EA, E I3, E I2, G Ip per element (0 switches a term off).
+    hinge : (n_el,) bool, the elements that are straight bending strips, evaluated by :func:`hinge_energy`
+        (with EI = ½(E I3 + E I2) from ``coef``).
     comps : (bs,) active nodal components among 0, 1, 2 (translations) and 3 (twist).
     order : 0 energies, 1 + residual Fe, 2 + tangent Ke.
     Ke : (n_el, bs·nen, bs·nen), Fe : (n_el, bs·nen), En : (n_el, 3) outputs (overwritten), nodal DOF
@@ -294,6 +413,9 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, comps, order, K
         c1 = np.empty(nd)
         xe = np.empty((nen, 3))
         th = np.zeros(nen)
+        gh = np.empty(9)
+        Hh = np.empty((9, 9))
+        cg = np.empty(ng)
         for e in range(ch * n_el // n_chunks, (ch + 1) * n_el // n_chunks):
             for j in range(nen):
                 node = cells[e, j]
@@ -311,6 +433,23 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, comps, order, K
             En[e, 0] = 0.0
             En[e, 1] = 0.0
             En[e, 2] = 0.0
+            if hinge[e]:  # a straight strip: its fold-safe energy, on the translations only
+                for g in range(ng):
+                    cg[g] = wq[e, g] / nA[e, g] ** 3
+                En[e, 1] = hinge_energy(xe, R[e, :, 1], cg, 0.5 * (coef[e, 1] + coef[e, 2]), order, gh, Hh)
+                for j in range(nen):
+                    for c in range(bs):
+                        if comps[c] == 3:
+                            continue
+                        ri = j * bs + c
+                        if order >= 1:
+                            Fe[e, ri] = gh[3 * j + comps[c]]
+                        if order >= 2:
+                            for l in range(nen):
+                                for d in range(bs):
+                                    if comps[d] != 3:
+                                        Ke[e, ri, l * bs + d] = Hh[3 * j + comps[c], 3 * l + comps[d]]
+                continue
             for g in range(ng):
                 N0, N1, N2 = R[e, g, 0], R[e, g, 1], R[e, g, 2]
                 a1x = a1y = a1z = 0.0

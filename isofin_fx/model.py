@@ -279,6 +279,7 @@ class ElementGroup:
     Mr: np.ndarray  # (n_el, ng, 2) A2·A11, A3·A11 of the reference
     F: np.ndarray  # (n_el, ng, 4) frame data (kernels.element_kernel, kernels.rebase_frames)
     coef: np.ndarray  # (n_el, 4): EA, E I3, E I2, G J (× factor, × term switches)
+    hinge: np.ndarray  # (n_el,) bool: straight bending strips (their energy: kernels.hinge_energy)
     patch: np.ndarray  # (n_el,) patch index
     role: np.ndarray  # (n_el,) role index into ROLES
 
@@ -312,6 +313,22 @@ def _patch_topology(model, index, cache):
                 T=T, smooth=smooth,
                 cells=pt.nodes[nodes], sign=sg[nodes], coef=np.tile(coef, (n_el, 1)),
                 patch=np.full(n_el, index), role=np.full(n_el, ROLES.index(pt.role)))
+
+
+def _straight_strips(d):
+    """(n_el,) bool: the elements that are straight bending strips, whose energy is the fold-safe form
+    of :func:`kernels.hinge_energy`.  A strip [C, A, M] is straight when its legs a = A − C and b = M − A
+    point the same way (|a × b| ≤ 1e-8 |a| |b|; network strips are straight to ~5e-12).  Kinked strips keep
+    Bauer's energy: its director frame carries the orientation of the kink plane."""
+    out = np.zeros(len(d["role"]), dtype=bool)
+    strip = np.flatnonzero((d["role"] == ROLES.index("strip")) & (d["Xe"].shape[1] == 3))
+    if strip.size:
+        Xe = d["Xe"][strip]
+        a, b = Xe[:, 1] - Xe[:, 0], Xe[:, 2] - Xe[:, 1]
+        cross = np.cross(a, b)
+        out[strip] = (np.einsum("ij,ij->i", a, b) > 0) & (
+            np.einsum("ij,ij->i", cross, cross) <= 1e-16 * np.einsum("ij,ij->i", a, a) * np.einsum("ij,ij->i", b, b))
+    return out
 
 
 def element_groups(model, n_gauss=None):
@@ -355,6 +372,6 @@ def element_groups(model, n_gauss=None):
         F = np.concatenate([Mr / nA[..., None], np.zeros(nA.shape + (2,))], axis=-1)
         wq = wg[None, :] * (d["intervals"][:, 1] - d["intervals"][:, 0])[:, None]
         groups.append(ElementGroup(**{k: np.ascontiguousarray(v) for k, v in dict(
-            cells=d["cells"], sign=d["sign"], R=R, wq=wq, Q=Q, nA=nA, Mr=Mr, F=F, coef=d["coef"], patch=d["patch"],
-            role=d["role"]).items()}))
+            cells=d["cells"], sign=d["sign"], R=R, wq=wq, Q=Q, nA=nA, Mr=Mr, F=F, coef=d["coef"],
+            hinge=_straight_strips(d), patch=d["patch"], role=d["role"]).items()}))
     return groups

@@ -231,7 +231,7 @@ class Problem:
     def _kernel(self, g, sel, U, order, Ke, Fe, En, coef=None):
         """Element kernel on the elements ``sel`` (slice or index array) of group ``g`` at state U."""
         element_kernel(self.scene.model.X, U, g.cells[sel], g.sign[sel], g.R[sel], g.wq[sel], g.Q[sel],
-                       g.nA[sel], g.Mr[sel], g.F[sel], g.coef[sel] if coef is None else coef, self.comps, order,
+                       g.nA[sel], g.Mr[sel], g.F[sel], g.coef[sel] if coef is None else coef, g.hinge[sel], self.comps, order,
                        Ke, Fe, En)
 
     def update_frames(self, U, threshold=0.0, reversal=None):
@@ -707,6 +707,27 @@ class Problem:
             e = int(np.argmin(c.min(axis=1)))
             if c[e].min() < worst:
                 worst, where = float(c[e].min()), int(g.patch[keep][e])
+        return worst, where
+
+    def strip_kink(self, U):
+        """Largest kink θ [rad] between the two legs of a straight bending strip at state U, and its patch:
+        (θ, patch); (0.0, -1) without straight strips.
+
+        A strip stands for G¹ continuity at a joint; θ is what it lets through (its compliance, M/k_strip at
+        small kinks).  A kink beyond ~π/2 means the strip no longer holds the joint: a junction folded back
+        (its energy, :func:`~isofin_fx.kernels.hinge_energy`, then grows steeply toward π).
+        """
+        x = self.scene.model.X + np.asarray(U, dtype=float)[:, :3]
+        worst, where = 0.0, -1
+        for g in self.groups:
+            if not g.hinge.any():
+                continue
+            xe = x[g.cells[g.hinge]]
+            a, b = xe[:, 1] - xe[:, 0], xe[:, 2] - xe[:, 1]
+            th = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
+            e = int(np.argmax(th))
+            if th[e] > worst:
+                worst, where = float(th[e]), int(g.patch[g.hinge][e])
         return worst, where
 
     def energy_by_role(self, energy):

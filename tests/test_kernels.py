@@ -4,8 +4,8 @@ import pytest
 
 from isofin_fx import curves
 from isofin_fx.benchmarks import straight_patch, undulated_curve
-from isofin_fx.kernels import point_energy
-from isofin_fx.model import Material, Model, circular_section, patch_triad, smallest_rotation
+from isofin_fx.kernels import hinge_energy, point_energy
+from isofin_fx.model import ROLES, Material, Model, circular_section, patch_triad, smallest_rotation
 from isofin_fx.problem import Problem
 from isofin_fx.scene import Scene
 from reference_beam import energy_density
@@ -56,12 +56,18 @@ def test_point_gradient_hessian_central_differences(antipodal):
     def W(v, order=0):
         return sum(point_energy(v[:3], v[3:6], v[6], v[7], *p, order, J, g, H))
 
+    _assert_central_differences(W, z, g, H, 1e-6)
+
+
+def _assert_central_differences(W, z, g, H, h):
+    """``W(v, order)`` returns the energy at v and fills ``g`` (order ≥ 1) and ``H`` (order 2): both against
+    central differences of step h (relative error ≤ 1e-6), H symmetric to 1e-14.  Returns the gradient."""
     W(z, 2)
     g0, H0 = g.copy(), H.copy()
-    h = 1e-6
-    gfd = np.array([(W(z + h * e) - W(z - h * e)) / (2 * h) for e in np.eye(8)])
+    E = np.eye(len(z))
+    gfd = np.array([(W(z + h * e) - W(z - h * e)) / (2 * h) for e in E])
     Hfd = []
-    for e in np.eye(8):
+    for e in E:
         W(z + h * e, 1)
         gp = g.copy()
         W(z - h * e, 1)
@@ -69,6 +75,80 @@ def test_point_gradient_hessian_central_differences(antipodal):
     assert np.abs(gfd - g0).max() <= 1e-6 * np.abs(g0).max()
     assert np.abs(np.array(Hfd) - H0).max() <= 1e-6 * np.abs(H0).max()
     assert np.abs(H0 - H0.T).max() <= 1e-14 * np.abs(H0).max()
+    return g0
+
+
+
+@pytest.mark.parametrize("kink", [0.3, 2.9])
+def test_hinge_closed_form_and_central_differences(kink):
+    """The straight strip's energy is Bauer's, Σ_g c_g ½ EI |x'_g × x''|²/|x'_g|², times 2/(1 + cos θ) (θ the
+    kink between the legs); its gradient and Hessian in the 9 nodal coordinates against central differences
+    (relative error ≤ 1e-6), also near the fold (θ = 2.9) and with one leg 1/100 of the other."""
+    xg = (1 + np.array([-1, 0, 1]) * np.sqrt(0.6)) / 2  # 3 Gauss points on [0, 1]
+    N1 = np.stack([-2 * (1 - xg), 2 * (1 - 2 * xg), 2 * xg], axis=1)  # quadratic Bézier, d/dξ
+    cg, EI = np.array([0.7, 1.1, 0.4]), 2.3
+    a = rng.normal(size=3)
+    n = np.cross(a, rng.normal(size=3))
+    n /= np.linalg.norm(n)
+    ah = a / np.linalg.norm(a)
+    for lb in (0.3, 1e-2 * np.linalg.norm(a)):
+        b = lb * (np.cos(kink) * ah + np.sin(kink) * np.cross(n, ah))  # |b| = lb, at angle θ to a
+        x = rng.normal(size=3)
+        z = np.r_[x, x + a, x + a + b]
+        g, H = np.zeros(9), np.zeros((9, 9))
+
+        def W(v, order=0):
+            return hinge_energy(v.reshape(3, 3), N1, cg, EI, order, g, H)
+
+        x1 = N1 @ z.reshape(3, 3)
+        x2 = 2 * (b - a)
+        bauer = sum(cg * 0.5 * EI * np.sum(np.cross(x1, x2) ** 2, axis=1) / np.sum(x1**2, axis=1))
+        assert W(z) == pytest.approx(bauer * 2 / (1 + np.cos(kink)), rel=1e-12)
+        g0 = _assert_central_differences(W, z, g, H, 1e-6 * lb)
+        assert np.abs(g0.reshape(3, 3).sum(axis=0)).max() <= 1e-12 * np.abs(g0).max()  # no net force
+
+
+def _joined(effects="spatial"):
+    """Two collinear patches along x (p = 3), joined at x = 1 by a straight strip of factor 100."""
+    m = Model()
+    sec, mat = circular_section(1e-2), Material(1e6, 0.3)
+    first = m.add_patch(curves.line([0, 0, 0], [1, 0, 0], degree=3, n_elements=4), sec, mat)
+    second = m.add_patch(curves.line([1, 0, 0], [1.3, 0, 0], degree=3, n_elements=2), sec, mat,
+                         shared={0: first[-1]})
+    m.join(0, 1, factor=100.0)
+    return m, second, Problem(Scene(m), effects=effects)
+
+
+def test_straight_strip_is_bauers_for_small_kinks_without_its_fold():
+    """The second patch turned rigidly about the joint by θ (only the strip stores energy): the strip's energy
+    is Bauer's (the same kernel with the fold-safe form switched off) times 2/(1 + cos θ), 1 + θ²/4 at small
+    kinks.  Bauer's falls again beyond ~π/2 and vanishes as the legs become collinear (θ → π, a spurious
+    second minimum); the fold-safe energy grows monotonically up to the fold."""
+    m, second, pb = _joined()
+    strips = [g for g in pb.groups if g.hinge.any()]
+    assert len(strips) == 1 and np.count_nonzero(strips[0].hinge) == 1
+    joint = m.X[second[0]]
+
+    def energies(theta):
+        U = np.zeros((m.n_nodes, 4))
+        c, s = np.cos(theta), np.sin(theta)
+        R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+        U[second[1:], :3] = (m.X[second[1:]] - joint) @ R.T + joint - m.X[second[1:]]
+        hinge = pb.evaluate(U, 0.0, 0)["energy"]
+        saved = strips[0].hinge.copy()
+        strips[0].hinge[:] = False
+        bauer = pb.evaluate(U, 0.0, 0)["energy"]
+        strips[0].hinge[:] = saved
+        assert hinge.sum() - hinge[ROLES.index("strip"), 1] <= 1e-14 * hinge.sum()  # a rigid turn of the patch
+        return hinge[ROLES.index("strip"), 1], bauer[ROLES.index("strip"), 1]
+
+    for theta in (1e-3, 1e-2, 3e-2, 0.3):
+        h, b = energies(theta)
+        assert h / b == pytest.approx(2 / (1 + np.cos(theta)), rel=1e-8)  # 1 + θ²/4 + …; Bauer to round-off
+    thetas = np.linspace(0.1, np.pi - 1e-3, 30)
+    h, b = np.array([energies(t) for t in thetas]).T
+    assert np.all(np.diff(h) > 0)
+    assert b[-1] < 1e-5 * b.max()  # Bauer's strip at the fold
 
 
 def _patch_problem(curve, effects="spatial"):
@@ -95,10 +175,26 @@ def test_element_residual_and_tangent_are_exact_derivatives(name, effects):
     U = 0.05 * rng.normal(size=(pb.n_nodes, 4))
     if effects == "planar":
         U[:, 2:] = 0.0
+    _assert_problem_derivatives(pb, U, 1e-6)
+
+
+@pytest.mark.parametrize("effects", ["spatial", "planar"])
+def test_residual_and_tangent_with_a_strip_are_exact_derivatives(effects):
+    """The joined patches at a random state: residual = central-difference gradient of the energy, tangent =
+    gradient of the residual (1e-6 rel.), tangent symmetric."""
+    _, _, pb = _joined(effects)
+    U = 0.01 * rng.normal(size=(pb.n_nodes, 4))
+    if effects == "planar":
+        U[:, 2:] = 0.0
+    _assert_problem_derivatives(pb, U, 1e-7)
+
+
+def _assert_problem_derivatives(pb, U, h):
+    """The residual and tangent of ``pb`` at U against central differences of step h of its energy and
+    residual (relative error ≤ 1e-6); the tangent symmetric to 1e-13."""
     out = pb.evaluate(U, 1.0, 2)
     K = pb.A.convert("dense").getDenseArray()
     u = pb.dofs(U)
-    h = 1e-6
 
     def energy(v):
         return pb.evaluate(pb.nodal(v, U), 1.0, 0)["energy"].sum()

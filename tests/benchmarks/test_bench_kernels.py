@@ -86,7 +86,7 @@ def test_point_kernel_throughput(benchmark, fibre_group, one_thread):
     benchmark(run)
     # the loop integrates the same energy as the element kernel (1e-12: summation order only)
     En = np.zeros((g.cells.shape[0], 3))
-    element_kernel(m.X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.F, g.coef, np.arange(4), 0,
+    element_kernel(m.X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.F, g.coef, g.hinge, np.arange(4), 0,
                    np.zeros((1, 1, 1)), np.zeros((1, 1)), En)
     assert out[0] == pytest.approx(En.sum(), rel=1e-12)
     # ∂²W/∂ψ'² = G Ip/|A1| at every point
@@ -103,7 +103,7 @@ def test_kernel_throughput(benchmark, fibre_group, one_thread, order):
     comps = np.arange(4)
 
     def run():
-        element_kernel(m.X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.F, g.coef, comps, order, Ke, Fe, En)
+        element_kernel(m.X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.F, g.coef, g.hinge, comps, order, Ke, Fe, En)
 
     run()
     benchmark(run)
