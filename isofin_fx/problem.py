@@ -235,9 +235,10 @@ class Problem:
                        Ke, Fe, En)
 
     def update_frames(self, U, threshold=0.0, reversal=None):
-        """Rebase the frames of all Gauss points onto the current directors at the converged state U
-        (:func:`~isofin_fx.kernels.rebase_frames`) when the tangent anywhere on a beam, fibre or arc has
-        turned past ``threshold`` (cosine, :meth:`tangent_reversal`) from its frame's tangent.
+        """Rebase the frames of all Gauss points (straight strips have none) onto the current directors at
+        the converged state U (:func:`~isofin_fx.kernels.rebase_frames`) when the tangent anywhere on a beam,
+        fibre or arc has turned past ``threshold`` (cosine, :meth:`tangent_reversal`) from its frame's
+        tangent.
 
         The smallest rotation Λ(T, t) of Bauer's frame is singular at t = −T, so a fibre folding back on
         itself would otherwise degenerate its twist parametrisation.  All points move together: patches
@@ -260,14 +261,17 @@ class Problem:
         x = self.scene.model.X + U[:, :3]
         count = 0
         for g in self.groups:
-            xe = x[g.cells]
-            th = g.sign * U[g.cells, 3]
-            n = g.wq.size
-            count += rebase_frames(g.Q.reshape(n, 3, 3), g.F.reshape(n, 4),
-                                   np.einsum("egj,ejk->egk", g.R[:, :, 1], xe).reshape(n, 3),
-                                   np.einsum("egj,ejk->egk", g.R[:, :, 2], xe).reshape(n, 3),
-                                   np.einsum("egj,ej->eg", g.R[:, :, 0], th).ravel(),
-                                   np.einsum("egj,ej->eg", g.R[:, :, 1], th).ravel(), np.inf)
+            el = np.flatnonzero(~g.hinge)  # straight strips have no frame (kernels.hinge_energy)
+            xe = x[g.cells[el]]
+            th = g.sign[el] * U[g.cells[el], 3]
+            R = g.R[el]
+            n = el.size * g.wq.shape[1]
+            Q, F = g.Q[el].reshape(n, 3, 3), g.F[el].reshape(n, 4)
+            count += rebase_frames(Q, F, np.einsum("egj,ejk->egk", R[:, :, 1], xe).reshape(n, 3),
+                                   np.einsum("egj,ejk->egk", R[:, :, 2], xe).reshape(n, 3),
+                                   np.einsum("egj,ej->eg", R[:, :, 0], th).ravel(),
+                                   np.einsum("egj,ej->eg", R[:, :, 1], th).ravel(), np.inf)
+            g.Q[el], g.F[el] = Q.reshape(g.Q[el].shape), F.reshape(g.F[el].shape)
         for term in self.couples + self.joints:  # the end frames of rotation terms move with the kernel's
             for fr in term.frames():
                 fr.rebase(x[fr.nodes], U[fr.nodes, 3])

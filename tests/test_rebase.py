@@ -105,7 +105,7 @@ def test_rebasing_keeps_large_rigid_rotations_nearly_free():
         pb, r = _rotation_relaxed(nm.model, angle, axis, frames=pb, U0=U)
         U = r.U
         energies.append(r.energy.sum())
-        assert pb.update_frames(U, 1.0) == sum(g.wq.size for g in pb.groups)
+        assert pb.update_frames(U, 1.0) == sum(g.wq[~g.hinge].size for g in pb.groups)  # straight strips: no frame
     assert energies[-1] == pytest.approx(16 * energies[0], rel=1e-3)
     assert energies[-1] <= 1e-3 * whole.energy.sum()
 
