@@ -30,7 +30,8 @@ Construction (formulation.md §5.7 "Recommended junction", §6.3, §6.5), done b
    ``counts['skipped_arcs']``).
 4. **Strips.**  Two per arc, one at each end: [C_k, A_k, P_k] with C_k the fibre control point next to
    A_k and P_k the arc's interior control point next to A_k.  C_k, A_k, P_k are collinear (the arc leaves
-   along the fibre line), so each strip is straight; bending only, factor 100.
+   along the fibre line), so each strip is straight; bending only, factor 100, with the fold-safe energy
+   of straight strips (:func:`~isofin_fx.kernels.hinge_energy`: no spurious minimum at a 180° fold).
 
 **Undulated fibres** (§6.5, :class:`Undulation`): in a per-fibre frame (n1 = chord direction, n2 =
 normalise(n1 × random vector), n3 = n1 × n2) the centre line is
