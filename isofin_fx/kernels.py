@@ -280,12 +280,17 @@ def hinge_energy(xe, N1, c, EI, order, grad, hess):
     f = X / e
     ng = N1.shape[0]
     x1 = np.zeros((ng, 3))
+    c2 = np.empty(ng)  # c_g/|x'_g|⁴ and 1/|x'_g|², for the derivatives of h
+    in2 = np.empty(ng)
     h = 0.0
     for g in range(ng):
         for j in range(3):
             for k in range(3):
                 x1[g, k] += N1[g, j] * xe[j, k]
-        h += c[g] / (x1[g, 0] ** 2 + x1[g, 1] ** 2 + x1[g, 2] ** 2)
+        n2 = x1[g, 0] ** 2 + x1[g, 1] ** 2 + x1[g, 2] ** 2
+        h += c[g] / n2
+        c2[g] = c[g] / (n2 * n2)
+        in2[g] = 1.0 / n2
     W = 16.0 * EI * f * h
     if order == 0:
         return W
@@ -311,10 +316,9 @@ def hinge_energy(xe, N1, c, EI, order, grad, hess):
         for i in range(3):
             gf[3 * j + i] = L[j][0] * gfa[i] + L[j][1] * gfa[3 + i]
     for g in range(ng):
-        n2 = x1[g, 0] ** 2 + x1[g, 1] ** 2 + x1[g, 2] ** 2
         for j in range(3):
             for i in range(3):
-                gh[3 * j + i] -= 2.0 * c[g] * N1[g, j] * x1[g, i] / (n2 * n2)
+                gh[3 * j + i] -= 2.0 * c2[g] * N1[g, j] * x1[g, i]
     for i in range(9):
         grad[i] = 16.0 * EI * (h * gf[i] + f * gh[i])
     if order == 1:
@@ -348,9 +352,8 @@ def hinge_energy(xe, N1, c, EI, order, grad, hess):
                           + L[j][1] * (L[l][0] * H[3 + i, m] + L[l][1] * H[3 + i, 3 + m]))
                     Hh = 0.0  # ∇²h: Σ_g c_g N1_j N1_l (8 x' x'ᵀ/|x'|⁶ − 2 I/|x'|⁴)
                     for g in range(ng):
-                        n2 = x1[g, 0] ** 2 + x1[g, 1] ** 2 + x1[g, 2] ** 2
-                        Hh += c[g] * N1[g, j] * N1[g, l] * (8.0 * x1[g, i] * x1[g, m] / (n2 * n2 * n2)
-                                                            - (2.0 / (n2 * n2) if i == m else 0.0))
+                        Hh += c2[g] * N1[g, j] * N1[g, l] * (8.0 * x1[g, i] * x1[g, m] * in2[g]
+                                                             - (2.0 if i == m else 0.0))
                     hess[3 * j + i, 3 * l + m] = 16.0 * EI * (h * Hf + gf[3 * j + i] * gh[3 * l + m]
                                                               + gh[3 * j + i] * gf[3 * l + m] + f * Hh)
     return W

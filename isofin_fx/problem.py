@@ -222,17 +222,21 @@ class Problem:
 
     def impose(self, U, lam):
         """Copy of ``U`` with the prescribed values at load factor ``lam``."""
-        if np.shape(U) != (self.n_nodes, 4):
-            raise ValueError(f"state U must have shape (n_nodes, 4) = ({self.n_nodes}, 4), got {np.shape(U)}")
-        u = self.dofs(U)
+        u = self.dofs(self._state(U))
         u[self.fixed] = lam * self.fixed_values
         return self.nodal(u, U)
+
+    def _state(self, U):
+        """U as a C-contiguous float array, after checking its shape (n_nodes, 4)."""
+        if np.shape(U) != (self.n_nodes, 4):
+            raise ValueError(f"state U must have shape (n_nodes, 4) = ({self.n_nodes}, 4), got {np.shape(U)}")
+        return np.ascontiguousarray(U, dtype=float)
 
     def _kernel(self, g, sel, U, order, Ke, Fe, En, coef=None):
         """Element kernel on the elements ``sel`` (slice or index array) of group ``g`` at state U."""
         element_kernel(self.scene.model.X, U, g.cells[sel], g.sign[sel], g.R[sel], g.wq[sel], g.Q[sel],
-                       g.nA[sel], g.Mr[sel], g.F[sel], g.coef[sel] if coef is None else coef, g.hinge[sel], self.comps, order,
-                       Ke, Fe, En)
+                       g.nA[sel], g.Mr[sel], g.F[sel], g.coef[sel] if coef is None else coef, g.hinge[sel],
+                       self.comps, order, Ke, Fe, En)
 
     def update_frames(self, U, threshold=0.0, reversal=None):
         """Rebase the frames of all Gauss points (straight strips have none) onto the current directors at
@@ -271,7 +275,7 @@ class Problem:
                                    np.einsum("egj,ejk->egk", R[:, :, 2], xe).reshape(n, 3),
                                    np.einsum("egj,ej->eg", R[:, :, 0], th).ravel(),
                                    np.einsum("egj,ej->eg", R[:, :, 1], th).ravel(), np.inf)
-            g.Q[el], g.F[el] = Q.reshape(g.Q[el].shape), F.reshape(g.F[el].shape)
+            g.Q[el], g.F[el] = Q.reshape((el.size,) + g.Q.shape[1:]), F.reshape((el.size,) + g.F.shape[1:])
         for term in self.couples + self.joints:  # the end frames of rotation terms move with the kernel's
             for fr in term.frames():
                 fr.rebase(x[fr.nodes], U[fr.nodes, 3])
@@ -290,7 +294,7 @@ class Problem:
         t_start = time.perf_counter()
         t_kernel = 0.0
         X = self.scene.model.X
-        U = np.ascontiguousarray(U, dtype=float)
+        U = self._state(U)
         if not np.all(np.isfinite(U)):
             raise FloatingPointError("state contains NaN or inf")
         f_int = np.zeros(self.n_dofs)
@@ -700,7 +704,7 @@ class Problem:
         itself, e.g. a loop at a gripped end) the twist parametrisation degenerates and Newton stalls or
         oscillates; :meth:`update_frames` rebases such points (T is then the rebased frame's tangent).
         """
-        x = self.scene.model.X + np.asarray(U, dtype=float)[:, :3]
+        x = self.scene.model.X + self._state(U)[:, :3]
         worst, where = np.inf, -1
         for g in self.groups:
             keep = g.role != ROLES.index("strip")
@@ -721,7 +725,7 @@ class Problem:
         small kinks).  A kink beyond ~π/2 means the strip no longer holds the joint: a junction folded back
         (its energy, :func:`~isofin_fx.kernels.hinge_energy`, then grows steeply toward π).
         """
-        x = self.scene.model.X + np.asarray(U, dtype=float)[:, :3]
+        x = self.scene.model.X + self._state(U)[:, :3]
         worst, where = 0.0, -1
         for g in self.groups:
             if not g.hinge.any():

@@ -48,6 +48,8 @@ CASES = {
     "shared node far away": (lambda: _shared_far(), "away from shared node"),
     "strip on missing nodes": (lambda: _beam()[0].add_strip([0, 1, 99], circular_section(1e-2), Material(1.0)), "strip"),
     "empty model": (lambda: Problem(Scene(Model())), "no patches"),
+    "state of the wrong shape": (lambda: Problem(Scene(_beam()[0])).strip_kink(np.zeros((2, 4))),
+                                 r"state U must have shape \(n_nodes, 4\)"),
     "no Newton steps": (lambda: solve(Problem(Scene(_beam()[0])), n_steps=0), "n_steps"),
     "unknown criterion": (lambda: NewtonOptions(criterion="loose"), "criterion"),
     "empty network": (lambda: network.FibreNetwork(np.zeros((0, 3)), np.zeros((0, 2), int)), "fibre|empty"),
