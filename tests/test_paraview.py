@@ -144,8 +144,8 @@ def test_pvbatch_draws_the_standard_picture(box_run, tmp_path):
         # read anything is tried again, a wrong picture or value is not
         proc = subprocess.run(cmd + [str(DEMO), str(out / "net.xdmf"), "--out", str(png), "--size", "640", "480"],
                               capture_output=True, text=True, timeout=600, env=env)
-        if proc.returncode != 134:
-            break
+        if proc.returncode == 0 or not (proc.returncode == 134 or "CreateAWindow" in proc.stderr):
+            break  # (xvfb-run may exit 1 instead of 134 when it cannot clean up after the abort)
     assert proc.returncode == 0, proc.stderr[-3000:]
     info = json.loads(proc.stdout.strip().splitlines()[-1])
     assert info["time"] == pytest.approx(csv["strain"][-1], rel=1e-15)
