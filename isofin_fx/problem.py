@@ -309,7 +309,8 @@ class Problem:
             t0 = time.perf_counter()
             self._kernel(g, sl, U, order, Ke, Fe, En)
             t_kernel += time.perf_counter() - t0
-            np.add.at(energy, g.role[sl], En)
+            for term in range(3):
+                energy[:, term] += np.bincount(g.role[sl], En[:, term], len(ROLES))
             if order >= 1:
                 idx = (g.cells[sl, :, None] * self.bs + np.arange(self.bs)).ravel()  # node-major, as Fe
                 f_int += np.bincount(idx, Fe.ravel(), self.n_dofs)
@@ -451,7 +452,10 @@ class Problem:
         if not self._factored:
             t0 = time.perf_counter()
             if not self._bc_applied:
-                assembly.apply_dirichlet(self.A, None, self._fixed_local())
+                if self._csr:
+                    assembly.apply_dirichlet_csr(self._csr, self._fixed_rows())
+                else:
+                    assembly.apply_dirichlet(self.A, None, self._fixed_local())
                 self._bc_applied = True
             self.ksp.setOperators(self.A)
             try:
@@ -579,6 +583,13 @@ class Problem:
             owned = (loc >= 0) & (loc < self.layout.n_owned)
             self._fixed_loc = (loc[owned] * self.bs + comp[owned]).astype(np.int32)
         return self._fixed_loc
+
+    def _fixed_rows(self):
+        """(n_local_rows,) bool: the constrained rows of the tangent (:meth:`_fixed_local` as a mask)."""
+        if not hasattr(self, "_fixed_mask"):
+            self._fixed_mask = np.zeros(self.layout.n_owned * self.bs, dtype=bool)
+            self._fixed_mask[self._fixed_local()] = True
+        return self._fixed_mask
 
     def free_rigid_modes(self):
         """Rigid-body modes that no support restrains, per connected piece of the model, as readable names.

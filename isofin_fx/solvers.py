@@ -2,8 +2,8 @@
 
 Load factor λ scales every load and every prescribed value of the scene.  Under displacement control (the
 driving DOFs prescribed) and dead loads, each load step of :func:`solve` minimises the total potential
-energy Π over the free DOFs with a trust-region Newton method on the exact Hessian (:func:`minimise`); it
-accepts only stable equilibria (the Hessian's inertia, from its LDLᵀ factorisation, has no negative pivot),
+energy Π over the free DOFs by Newton's method on the exact Hessian with inertia correction, a watchdog and
+a line search (:func:`minimise`); it accepts only stable equilibria (the Hessian's inertia, from its LDLᵀ factorisation, has no negative pivot),
 so a structure that loses stability snaps through to the stable branch that the energy leads to.  Arc-length
 continuation (Crisfield's cylindrical constraint) follows load-controlled scenes through limit points, where
 the unstable branch is the answer.
@@ -192,7 +192,7 @@ _DELTA_0 = 1e-10    # first inertia-correction shift δ (× each DOF's stiffness
 _DELTA_MAX = 1e6    # a shift beyond this means no descent is possible
 
 
-def _corrected_step(problem, g, memory, correct=True):
+def _corrected_step(problem, g, memory, correct=True, give_up=False):
     """The step p of (K + δS) p = −g (S of :meth:`Problem.shift`) with δ = 0 if K is positive definite, else
     the smallest δ of the sequence δ₀ = max(memory/3, _DELTA_0), 8ⁱδ₀ (100ⁱδ₀ while no shift is known) that
     makes K + δS positive definite: the inertia correction of Wächter & Biegler (2006, §3.1), read from the
@@ -209,6 +209,8 @@ def _corrected_step(problem, g, memory, correct=True):
         neg0 = neg if neg0 is None else neg0
         if neg == 0 or not correct:
             return problem.solve_linear(g), delta, neg0, n
+        if give_up:  # K is indefinite and the caller takes no corrected step here: (None, 0, neg0, 1)
+            return None, 0.0, neg0, n
         if delta >= _DELTA_MAX:
             raise FloatingPointError(f"the Hessian stays indefinite up to the shift {delta:.1e} × its "
                                      "diagonal")
@@ -254,9 +256,10 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
 
     Each iteration factorises K (LDLᵀ, :meth:`Problem.factorise`); where its inertia shows a negative (or
     zero) pivot, K + δS with the smallest δ that makes it positive definite (:func:`_corrected_step`).  The
-    step p = −(K + δS)⁻¹g is then a direction of descent, and a backtracking line search takes the longest
-    α ∈ {1, ½, ¼, …} for which Π falls by at least 1e-4 α |gᵀp| (Armijo; up to the energy's round-off,
-    :func:`_noise`).  Where K is positive definite and the full step lowers Π, the iteration is Newton's.
+    step p = −(K + δS)⁻¹g is then a direction of descent, and a backtracking line search takes the first α
+    of 1, α₁, α₂, … (each from a quadratic interpolation, :func:`_line_search`) for which Π falls by at least
+    1e-4 α |gᵀp| (Armijo; up to the energy's round-off, :func:`_noise`).  Where K is positive definite and
+    the full step lowers Π, the iteration is Newton's.
     The criteria of ``opt`` end it only at a state whose K has no negative pivot (a stable equilibrium); at
     a stationary point that is not stable (a saddle) the step goes along a direction of negative curvature
     (:func:`_negative_curvature`; Moré & Sorensen 1979) as far as Π keeps falling.  Where Π does not fall
@@ -266,8 +269,10 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
     Between line searches, Newton's full steps are taken while K is positive definite, Π checked only
     against the last reference state (the watchdog technique, Chamberlain et al. 1982): rotations make
     Newton's steps raise Π on their way to the solution, and an Armijo test at every step would cut them
-    down to crawling.  After a line-search step (sufficient decrease from the reference) the watchdog
-    starts again from the point it reached.
+    down to crawling.  Going back, the iteration takes the line-search step along the reference's own Newton
+    step, whose factorisation and energy at α = 1 are already known (the states in between are dropped at
+    once where their Hessian turns indefinite, before any inertia correction there).  After a line-search
+    step (sufficient decrease from the reference) the watchdog starts again from the point it reached.
 
     Returns (U, out, iterations, residual norms, timings) — ``timings["criterion"]`` names the test that
     ended the iterations — or raises FloatingPointError (no descent left: no step lowers Π beyond its
@@ -301,13 +306,12 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
     noise, e_noise = _noise(problem, U, lam, out)
     e_tol = 10 * e_noise + 1e2 * np.finfo(float).eps * float(np.abs(out["energy"]).sum() + abs(out["external"]))
     t["noise"] += time.perf_counter() - t0
-    recheck = False  # the same state again (the watchdog's reference)
     # the watchdog (Chamberlain et al. 1982): Newton steps are taken in full while the Hessian is positive
-    # definite, Π checked only against the last reference state (U, out, Π, Newton slope gᵀp there, free steps
-    # since); after _WATCHDOG steps without sufficient decrease, or where the Hessian is indefinite, the
-    # iteration goes back to the reference and takes a line-search step, whose end is the next reference
-    watch = [U, out, _total(out), None, 0]
-    low_E, low_it = watch[2], 0  # the lowest Π met, and where: the step's progress
+    # definite, Π checked only against the last reference state; after _WATCHDOG steps without sufficient
+    # decrease, or where the Hessian turns indefinite, the iteration goes back to the reference and takes a
+    # line-search step along the reference's own Newton step, whose end is the next reference
+    ref = _Reference(U, _total(out))
+    low_E, low_it = ref.E, 0  # the lowest Π met, and where: the step's progress
     for it in range(opt.max_iter + 1):
         E_it = _total(out)
         if E_it < low_E - e_tol:
@@ -320,20 +324,25 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
         rn = float(np.linalg.norm(g[problem.free]))
         if not np.isfinite(rn):
             raise FloatingPointError("residual is NaN/inf")
-        if not recheck:
-            hist.append(rn)
+        hist.append(rn)
+        # away from the reference (no sufficient decrease yet), an indefinite Hessian sends the iteration back
+        # to the reference at once: the inertia correction's step here would not be taken
+        back = opt.stable and ref.U is not U
         t0 = time.perf_counter()
-        p, delta, neg0, nf = _corrected_step(problem, -g, memory, opt.stable)
+        p, delta, neg0, nf = _corrected_step(problem, -g, memory, opt.stable, give_up=back)
         t["solve"] += time.perf_counter() - t0
         t["factorisations"] += nf
         memory = delta if delta > 0 else memory
         t["negative_pivots"], t["negative_pivots_max"] = neg0, max(t["negative_pivots_max"], neg0)
+        if p is None:  # back to the reference, a line-search step along its Newton step
+            U, out = _line_search(problem, ref.U, ref.p, ref.E, ref.slope, e_tol, t, evaluate, ref.E_full)
+            du, ref = None, _Reference(U, _total(out))
+            continue
         t["shifted"] += delta > 0
         stable = neg0 == 0 or not opt.stable
         if energy:
             small = rn <= opt.rtol * max(np.linalg.norm(out["f_int"]), out["load_norm"])
-            if not recheck:
-                low = low + 1 if (rn <= opt.noise_factor * noise and it >= 1) else 0
+            low = low + 1 if (rn <= opt.noise_factor * noise and it >= 1) else 0
             e = abs(float(p @ g))
             if e0 is None and it >= first_e:
                 e0 = e
@@ -348,7 +357,6 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
             if stationary and stable:
                 return done(U, out, it, opt.criterion)
             tiny = False
-        recheck = False
         if it == opt.max_iter:
             break
         E0 = E_it
@@ -361,7 +369,7 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
                 raise FloatingPointError(f"a stationary point with {neg0} negative pivots and no direction "
                                          "of negative curvature found")
             U, out = _curvilinear(problem, U, lam, v if v @ g <= 0 else -v, E0, e_tol, t)
-            low, e0, du = 0, None, None
+            low, e0, du, ref = 0, None, None, _Reference(U, _total(out))
             continue
         if not opt.stable:  # Newton's iteration
             U, du = problem.nodal(problem.dofs(U) + p, U), p
@@ -370,64 +378,88 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
                 return done(U, out, it + 1, "energy")
             continue
         slope = float(p @ g)  # gᵀp < 0
-        if watch is not None and watch[3] is None:  # at the reference: its Newton slope
-            watch[3] = slope
-        if watch is not None and not (stable and delta == 0):  # the Hessian is indefinite: a line-search step
-            watch = None if watch[0] is U else _watchdog_back(watch, E0, e_tol)
-            if watch is not None:
-                U, out, watch, du, recheck = watch[0], evaluate(watch[0]), None, None, True
-                continue
-        if watch is not None:  # a free Newton step; Π is checked against the reference's only
+        if ref.U is U and ref.p is None:  # at the reference: its Newton step
+            ref.p, ref.slope = p, slope
+        if stable and delta == 0:  # a free Newton step; Π is checked against the reference's only
             trial = problem.nodal(problem.dofs(U) + p, U)
             try:
-                o = evaluate(trial, order=1 if tiny and stable else 2)
+                o = evaluate(trial, order=1 if tiny else 2)
                 E = _total(o)
             except FloatingPointError:
                 o, E = None, math.inf
-            if E <= watch[2] + 1e-4 * watch[3] + e_tol:  # sufficient decrease: the new reference
-                watch = [trial, o, E, None, 0]
-            elif np.isfinite(E) and watch[4] + 1 < _WATCHDOG:
-                watch[4] += 1
+            if ref.U is U:
+                ref.E_full = E
+            if ref.decreased(E, e_tol):  # sufficient decrease: the new reference
+                ref = _Reference(trial, E)
+            elif np.isfinite(E) and ref.free + 1 < _WATCHDOG:
+                ref.free += 1
             else:  # back to the reference, a line-search step from there
-                U, out, watch, du, recheck = watch[0], evaluate(watch[0]), None, None, True
+                U, out = _line_search(problem, ref.U, ref.p, ref.E, ref.slope, e_tol, t, evaluate, ref.E_full)
+                du, ref = None, _Reference(U, _total(out))
                 continue
-            if tiny and stable:
+            if tiny:
                 return done(trial, o, it + 1, "energy")
             U, out, du = trial, o, p
             continue
-        u, alpha = problem.dofs(U), 1.0
-        for k in range(31):
-            trial = problem.nodal(u + alpha * p, U)
+        # indefinite at the reference: a line-search step along the corrected step, whose end (a sufficient
+        # decrease) is the next reference
+        U, out = _line_search(problem, U, p, E0, slope, e_tol, t, evaluate)
+        du, ref = None, _Reference(U, _total(out))
+    raise FloatingPointError(f"no convergence in {len(hist) - 1} iterations (residuals "
+                             f"{['%.2e' % h for h in hist[-3:]]}, noise {noise:.2e})")
+
+
+@dataclass
+class _Reference:
+    """The watchdog's reference state U and its Π (``E``); its Newton step ``p`` and slope gᵀp once computed,
+    Π at U + p (``E_full``) once evaluated, and the free steps taken since."""
+
+    U: np.ndarray
+    E: float
+    p: np.ndarray = None
+    slope: float = None
+    E_full: float = None
+    free: int = 0
+
+    def decreased(self, E, e_tol):
+        """Whether Π = E is a sufficient decrease on the reference (Armijo on its Newton slope)."""
+        return E <= self.E + 1e-4 * self.slope + e_tol
+
+
+def _line_search(problem, U, p, E0, slope, e_tol, t, evaluate, E_full=None):
+    """The backtracking line search from U (energy E0) along the descent direction p (slope gᵀp < 0): the
+    first α of 1, α₁, α₂, … with Π(U + αp) ≤ E0 + 1e-4 α gᵀp + e_tol (Armijo, up to the energy's round-off),
+    each α the minimiser of the quadratic through Π(0), its slope and the last Π(α), kept within [α/10, α/2]
+    (Nocedal & Wright, eq. 3.57; the safeguards of Dennis & Schnabel, A6.3.1).  ``E_full``: Π(U + p) if known
+    (it is then not evaluated again).  The first trial is evaluated to order 2 (it is usually taken), later
+    ones to order 0 and the one taken again to order 2.  Returns (the state reached, its evaluation)."""
+    u, alpha, E = problem.dofs(U), 1.0, E_full
+    for k in range(31):
+        trial = problem.nodal(u + alpha * p, U)
+        if E is None:
             try:
                 o = evaluate(trial, order=2 if k == 0 else 0)
                 E = _total(o)
             except FloatingPointError:
                 E = math.inf
-            if E <= E0 + 1e-4 * alpha * slope + e_tol:
-                break
-            alpha /= 2
         else:
-            raise FloatingPointError(f"no step along the descent direction lowers the energy (|gᵀp| = {-slope:.2e}, "
-                                     f"energy round-off {e_tol:.2e})")
-        t["line_search"] += k
-        if k:
-            o = evaluate(trial)
-        if tiny and stable and k == 0:  # the energy criterion: the Newton update is negligible, applied
-            return done(trial, o, it + 1, "energy")
-        U, out, du = trial, o, (p if delta == 0 and k == 0 else None)
-        watch = [U, out, E, None, 0]  # a sufficient decrease made: free Newton steps again from here
-    raise FloatingPointError(f"no convergence in {len(hist) - 1} iterations (residuals "
-                             f"{['%.2e' % h for h in hist[-3:]]}, noise {noise:.2e})")
+            o = None
+        if E <= E0 + 1e-4 * alpha * slope + e_tol:
+            break
+        curv = E - E0 - slope * alpha  # the quadratic's curvature × α²/2
+        a = -slope * alpha ** 2 / (2 * curv) if np.isfinite(E) and curv > 0 else 0.5 * alpha
+        alpha, E = min(max(a, 0.1 * alpha), 0.5 * alpha), None
+    else:
+        raise FloatingPointError(f"no step along the descent direction lowers the energy (|gᵀp| = {-slope:.2e}, "
+                                 f"energy round-off {e_tol:.2e})")
+    t["line_search"] += k
+    if o is None or k > 0:
+        o = evaluate(trial)
+    return trial, o
 
 
 _WATCHDOG = 10  # free Newton steps without sufficient decrease before the watchdog goes back
 _PROGRESS = 50  # iterations without a new lowest Π (beyond its round-off) before a step counts as failed
-
-
-def _watchdog_back(watch, E, e_tol):
-    """The watchdog's reference to go back to from a state of energy E, or None if E has decreased enough
-    (the state itself is then the start of the monotone phase)."""
-    return None if E <= watch[2] + 1e-4 * watch[3] + e_tol else watch
 
 
 def _curvilinear(problem, U, lam, v, E0, e_tol, t):

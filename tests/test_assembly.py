@@ -116,6 +116,55 @@ def test_csr_matrix_matches_scipy_and_is_refilled_in_place(bs):
         asm.add_element_matrices_csr(M, 0, Kes[0][:, :-1])
 
 
+@pytest.mark.parametrize("bs", [1, 4])
+def test_csr_matrix_threads_and_constraints(bs):
+    """The threaded scatter (each thread the rows of its own nodes) gives the one-thread sums bit for bit;
+    apply_dirichlet_csr equals scipy's K with the constrained rows and columns zeroed and a unit diagonal
+    (1e-13, scipy's summation order; the constrained rows and columns exactly), and the factorisation that
+    follows sees the change."""
+    import numba
+    rng, n_nodes, groups, Kes, _ = random_problem(40 + bs, bs, spd=True)
+    layout = asm.create_layout(MPI.COMM_SELF, n_nodes, bs, groups)
+    sums = []
+    for threads in (1, 2, 3):
+        M = asm.create_csr_matrix(layout)
+        with_threads = numba.get_num_threads()
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        try:
+            for k, Ke in enumerate(Kes):
+                asm.add_element_matrices_csr(M, k, Ke)
+        finally:
+            numba.set_num_threads(with_threads)
+        sums.append(M.values.copy())
+    assert all(np.array_equal(sums[0], v) for v in sums[1:])
+    asm.finish_matrix(M.A)
+    ksp = PETSc.KSP().create(PETSc.COMM_SELF)
+    ksp.setType("preonly")
+    ksp.getPC().setType("cholesky")
+    ksp.getPC().setFactorSolverType("petsc")
+    ksp.setOperators(M.A)
+    b, x = M.A.createVecLeft(), M.A.createVecRight()
+    b.array[:] = rng.standard_normal(b.getSize())
+    ksp.solve(b, x)  # factorised once before the constraints
+    fixed = np.zeros(n_nodes * bs, dtype=bool)
+    fixed[rng.choice(n_nodes * bs, 7, replace=False)] = True
+    asm.apply_dirichlet_csr(M, fixed)
+    K, _ = scipy_system(n_nodes, bs, groups, Kes, [np.zeros((len(g), bs * g.shape[1])) for g in groups])
+    keep = sps.diags((~fixed).astype(float))
+    ref = (keep @ K @ keep + sps.diags(fixed.astype(float))).tocsr()
+    A = to_scipy(M.A)
+    assert sps.linalg.norm(A - ref) <= 1e-13 * sps.linalg.norm(K)
+    assert (A[fixed] != sps.eye(n_nodes * bs, format="csr")[fixed]).nnz == 0  # constrained rows: exactly I
+    assert (A[:, fixed] != sps.eye(n_nodes * bs, format="csr")[:, fixed]).nnz == 0
+    b.array[fixed] = 0.0
+    ksp.setOperators(M.A)
+    ksp.solve(b, x)
+    np.testing.assert_allclose(x.array, spla.spsolve(ref.tocsc(), b.array), rtol=1e-8,
+                               atol=1e-10 * np.abs(x.array).max())
+    with pytest.raises(ValueError, match="one flag per row"):
+        asm.apply_dirichlet_csr(M, fixed[:-1])
+
+
 def test_matrix_reuse_keeps_pattern():
     _, n_nodes, groups, Kes, Fes = random_problem(11, 3)
     layout = asm.create_layout(MPI.COMM_SELF, n_nodes, 3, groups)

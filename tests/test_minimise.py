@@ -202,3 +202,38 @@ def test_inertia_of_the_ldlt_factorisation_counts_the_negative_eigenvalues(times
     exact = np.linalg.solve(K, rhs[free])
     assert np.abs(x[free] - exact).max() <= 1e-9 * np.abs(exact).max()
 
+
+
+class _Line:
+    """A one-DOF 'problem' for the line search: Π(u) = ½ a u² − b u (minimiser u* = b/a); counts the
+    evaluations by order."""
+
+    def __init__(self, a=1.0, b=1.0):
+        self.a, self.b, self.orders = a, b, []
+
+    def dofs(self, U):
+        return np.asarray(U, dtype=float)
+
+    def nodal(self, u, U):
+        return np.asarray(u, dtype=float)
+
+    def evaluate(self, U, order=2):
+        self.orders.append(order)
+        u = float(U[0])
+        return dict(energy=np.array([0.5 * self.a * u * u - self.b * u]), external=0.0)
+
+
+@pytest.mark.parametrize("length, alphas", [(10.0, [0.1]), (1000.0, [0.1, 0.01, 1e-3])])
+def test_line_search_interpolates_the_energy_along_the_step(length, alphas):
+    """Backtracking by quadratic interpolation (Nocedal & Wright eq. 3.57) on Π(u) = ½u² − u from u = 0
+    along p = L (slope −L; the minimiser on the line is α* = 1/L): a step 10× too long is cut to α* by the
+    first interpolation (exactly: Π is quadratic); one 1000× too long is cut by the safeguard α/10 twice
+    (the interpolant's minimiser lies below it) and then lands on α* = 1e-3.  The trials after the first are
+    evaluated to order 0 only, the state taken again to order 2; E_full (Π at α = 1, known) is not
+    evaluated again."""
+    from isofin_fx.solvers import _line_search
+    for known in (None, 0.5 * length ** 2 - length):
+        pb, t = _Line(), dict(line_search=0)
+        U, out = _line_search(pb, np.zeros(1), np.array([length]), 0.0, -length, 0.0, t, pb.evaluate, known)
+        assert U[0] == pytest.approx(1.0, rel=1e-12) and t["line_search"] == len(alphas)
+        assert pb.orders == ([2] if known is None else []) + [0] * len(alphas) + [2]
