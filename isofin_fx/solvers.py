@@ -109,7 +109,7 @@ class StepResult:
     """One converged step: load factor, nodal state (n_nodes, 4), iterations, residual history, energies
     (by role and term, see Problem.energy_by_role), external potential, internal force vector, wall time,
     and ``timings``: seconds in ``kernel_assembly``, ``solve``, ``noise``; ``criterion``: the test that ended
-    the step; ``factorisations``, ``line_search`` (step halvings), ``negative_pivots`` (of the Hessian's
+    the step; ``factorisations``, ``line_search`` (backtracks), ``negative_pivots`` (of the Hessian's
     LDLᵀ factorisation at the accepted state: 0, a stable equilibrium, by construction),
     ``negative_pivots_max`` (the most met on the step's iterates), ``shifted`` (iterations whose step needed an inertia correction); from :func:`solve`
     also ``released`` (energy the step released: the work of the prescribed displacements and loads,
