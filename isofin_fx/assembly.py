@@ -246,15 +246,14 @@ class CSRMatrix:
     A: the matrix (scalar CSR with block size bs, on the array ``values``); values: (nnz,) that array;
     targets: per cell group of the layout, (n_el, bs·nen, nen) int64: the value index of entry
     (row, b·bs) of each element matrix, entries (row, b·bs + c) following it; cells: per cell group, its
-    (n_el, nen) node indices (those of the layout); starts: (n_nodes + 1,) int64, the first value index of
-    each node's block row (the rows of node i hold values[starts[i]:starts[i + 1]]); indptr, indices: the
-    scalar CSR structure (row offsets (n_rows + 1,), column of each value (nnz,))."""
+    (n_el, nen) node indices (those of the layout); indptr, indices: the scalar CSR structure (row offsets
+    (n_rows + 1,), column of each value (nnz,)); ``indptr[::bs]`` is the first value index of each node's
+    block row."""
 
     A: PETSc.Mat
     values: np.ndarray
     targets: list
     cells: list
-    starts: np.ndarray
     indptr: np.ndarray
     indices: np.ndarray
 
@@ -316,7 +315,7 @@ def create_csr_matrix(layout: DofLayout) -> CSRMatrix:
     A.setLGMap(lg, lg)
     lg.destroy()
     cells = [np.ascontiguousarray(c, dtype=np.int64) for c in layout.cells]
-    return CSRMatrix(A, values, [_targets(offsets, cols, c, bs) for c in cells], cells, offsets * bs * bs, ai, aj)
+    return CSRMatrix(A, values, [_targets(offsets, cols, c, bs) for c in cells], cells, ai, aj)
 
 
 @numba.njit(parallel=True, cache=True)
@@ -350,9 +349,10 @@ def add_element_matrices_csr(M: CSRMatrix, group: int, Ke) -> None:
     if np.shape(Ke) != t.shape[:2] + (t.shape[1],):
         raise ValueError(f"Ke: expected shape {t.shape[:2] + (t.shape[1],)} for cell group {group}, got "
                          f"{np.shape(Ke)}")
+    starts = M.indptr[::t.shape[1] // t.shape[2]]  # each node's first value index
     parts = numba.get_num_threads()
-    bounds = np.searchsorted(M.starts, np.linspace(0, M.starts[-1], parts + 1))
-    bounds[-1] = len(M.starts) - 1
+    bounds = np.searchsorted(starts, np.linspace(0, starts[-1], parts + 1))
+    bounds[-1] = len(starts) - 1
     _scatter_matrices(M.values, t, np.ascontiguousarray(Ke, dtype=np.float64), M.cells[group], bounds)
 
 
