@@ -491,6 +491,13 @@ class BoxRun:
         return np.array([r[name] for r in self.rows], dtype=float)
 
 
+def _last_error(res):
+    """': <why the last failed try of the step failed>' (its message up to the first parenthesis), or '' for
+    a step read back from a checkpoint, which keeps the counts only."""
+    errors = res.timings.get("failed_errors")
+    return f": {errors[-1].split(' (')[0]}" if errors else ""
+
+
 def _peak_rss_mb():
     kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return kb / 1024.0 if sys.platform != "darwin" else kb / 2**20
@@ -616,7 +623,7 @@ def run_box_test(nm, mode="BIAX", max_strain=0.5, n_steps=100, out_dir=None, nam
                   f"mem/ben/tor {row['frac_membrane']:.3f}/{row['frac_bending']:.3f}/{row['frac_torsion']:.3f}"
                   f"  its {res.iterations:2d}  {res.seconds:6.2f}s"
                   + (f"  (failed: {row['failed_tries']} tries, {row['failed_iterations']} its, "
-                     f"{row['failed_seconds']:.1f}s)" if row["failed_tries"] else "")
+                     f"{row['failed_seconds']:.1f}s{_last_error(res)})" if row["failed_tries"] else "")
                   + (f"  (face balance {row['balance_rel']:.1e})" if row["balance_rel"] > BALANCE_FLAG else "")
                   + ("  (replayed from the checkpoint)" if replay else ""), file=stream, flush=True)
 

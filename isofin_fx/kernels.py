@@ -40,6 +40,8 @@ so that at the rebasing state the directors, the strains and the energy are unch
 Element data are grouped: all elements of a group have the same number of nodes ``nen`` and Gauss points
 ``ng``.  Units are those of the inputs (consistent units are the caller's business).
 """
+import math
+
 import numpy as np
 import numba
 
@@ -556,6 +558,29 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, hinge, comps, o
                 for ri in range(nd):
                     for col in range(ri + 1, nd):
                         Ke[e, col, ri] = Ke[e, ri, col]
+
+
+@numba.njit(parallel=True, **_fast)
+def min_stretches(X, U, cells, R, nA, skip, out):
+    """The smallest centreline stretch |x'|/|A1| over the Gauss points of each element.
+
+    X : (n_nodes, 3) reference control points; U : (n_nodes, 4) nodal state (the translations are used);
+    cells : (n_el, nen); R : (n_el, ng, 3, nen) basis and ξ-derivatives; nA : (n_el, ng) |A1|; skip :
+    (n_el,) bool, elements left out (their entry is inf).  out : (n_el,) filled in place."""
+    for e in numba.prange(cells.shape[0]):
+        lo = np.inf
+        if skip[e]:
+            out[e] = lo
+            continue
+        for g in range(R.shape[1]):
+            a0 = a1 = a2 = 0.0
+            for j in range(cells.shape[1]):
+                n, r = cells[e, j], R[e, g, 1, j]
+                a0 += r * (X[n, 0] + U[n, 0])
+                a1 += r * (X[n, 1] + U[n, 1])
+                a2 += r * (X[n, 2] + U[n, 2])
+            lo = min(lo, math.sqrt(a0 * a0 + a1 * a1 + a2 * a2) / nA[e, g])
+        out[e] = lo
 
 
 def rebase_frames(Q, F, a1, a11, psi, psi1, threshold):

@@ -14,7 +14,7 @@ from petsc4py import PETSc
 
 from . import assembly
 from .couples import complex_jacobian
-from .kernels import element_kernel, rebase_frames
+from .kernels import element_kernel, min_stretches, rebase_frames
 from .model import ROLES, element_groups
 from .scene import EFFECTS, infer_effects, split_effects
 
@@ -705,6 +705,26 @@ class Problem:
         full = np.zeros((self.n_nodes, 4))
         full[:, self.comps] = out
         return full
+
+    def min_stretch(self, U):
+        """Smallest centreline stretch |x'|/|A1| over the Gauss points of the beam, fibre and arc patches at
+        state U, and the patch where it occurs: (stretch, patch); (inf, -1) without such patches.
+
+        The beam's kinematics need a regular centreline (x' ≠ 0: Bauer's frame is built on t = x'/|x'|, its
+        curvatures carry 1/|x'|³).  Its Green–Lagrange membrane energy does not keep it regular: the energy
+        stays finite, EA/8 per unit length, as an element is squeezed to a point (the axial force vanishes
+        there), so the total energy can fall along paths that collapse an element (the minimiser's
+        admissible set, :func:`~isofin_fx.solvers.minimise`).
+        """
+        U = self._state(U)
+        worst, where = np.inf, -1
+        for g in self.groups:
+            lo = np.empty(len(g.cells))
+            min_stretches(self.scene.model.X, U, g.cells, g.R, g.nA, g.role == ROLES.index("strip"), lo)
+            e = int(np.argmin(lo))
+            if lo[e] < worst:
+                worst, where = float(lo[e]), int(g.patch[e])
+        return worst, where
 
     def tangent_reversal(self, U):
         """Smallest cosine T·t between the frame's and the current tangent over all Gauss points of the

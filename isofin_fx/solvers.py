@@ -117,8 +117,8 @@ class StepResult:
     at a snap-through), ``snap`` (1 where the step lost stability on the way: negative pivots met and energy
     released beyond 1e-8 of the stored energy), ``tangent_reversal``: Problem.tangent_reversal before the
     frames were rebased; ``rebased``: Gauss points rebased after the step; ``failed_tries``,
-    ``failed_iterations``, ``failed_seconds``: the attempts at larger increments that failed on the way to
-    this step (cut back), their iterations and wall time; ``seconds`` is the wall time of the step, its
+    ``failed_iterations``, ``failed_seconds``, ``failed_errors``: the attempts at larger increments that
+    failed on the way to this step (cut back), their iterations, wall time and messages; ``seconds`` is the wall time of the step, its
     failed attempts included)."""
 
     step: int
@@ -276,8 +276,8 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
 
     Returns (U, out, iterations, residual norms, timings) — ``timings["criterion"]`` names the test that
     ended the iterations — or raises FloatingPointError (no descent left: no step lowers Π beyond its
-    round-off, or its lowest value over the iterates has not fallen in _PROGRESS iterations; ``opt.max_iter``
-    iterations; NaN).  The residual norms are appended to ``history`` (a list, if given) as they are computed.
+    round-off, or its lowest value over the iterates has not fallen in _PROGRESS iterations; a reference state
+    or the result that collapses an element, :func:`_admissible`; ``opt.max_iter`` iterations; NaN).  The residual norms are appended to ``history`` (a list, if given) as they are computed.
     """
     U = problem.impose(U0, lam)
     U_prev = U0 if U_prev is None else U_prev
@@ -298,6 +298,7 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
         return o
 
     def done(U, out, it, how):
+        _admissible(problem, U)
         t["criterion"] = how
         return U, out, it, hist, t
 
@@ -313,6 +314,8 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
     ref = _Reference(U, _total(out))
     low_E, low_it = ref.E, 0  # the lowest Π met, and where: the step's progress
     for it in range(opt.max_iter + 1):
+        if ref.U is U:  # a reference state (the start, or a sufficient decrease): inside the admissible set
+            _admissible(problem, U)
         E_it = _total(out)
         if E_it < low_E - e_tol:
             low_E, low_it = E_it, it
@@ -458,6 +461,27 @@ def _line_search(problem, U, p, E0, slope, e_tol, t, evaluate, E_full=None):
     return trial, o
 
 
+_MIN_STRETCH = 1e-2  # the admissible iterates: a centreline stretch |x'|/|A1| of at least this everywhere
+
+
+def _admissible(problem, U):
+    """Raise FloatingPointError where state U collapses a beam, fibre or arc element: a centreline stretch
+    |x'|/|A1| below _MIN_STRETCH at a Gauss point (:meth:`Problem.min_stretch`).
+
+    The beam's Green–Lagrange membrane energy stays finite as an element is squeezed to a point, so Π can
+    fall along a path that collapses one (measured: a fibre's first element next to a junction, from a
+    stretch of 0.2 to 0.03 in three iterations, then creeping towards x' = 0 with the curvature terms, ∝
+    1/|x'|³, turning singular: a stiffness of 5e23 along the residual, 1000 iterations without convergence).
+    Such a state is outside the beam theory (its frame and curvature need x' ≠ 0), as an inverted element is
+    in a continuum code, where a negative Jacobian cuts the increment back; so here: the try fails and the
+    increment is cut back.  A stretch of 0.01 is a Green–Lagrange strain of −0.49995, far beyond any accepted
+    state measured (≥ 0.19)."""
+    lo, patch = problem.min_stretch(U)
+    if lo < _MIN_STRETCH:
+        raise FloatingPointError(f"the iterate collapses an element of patch {patch}: centreline stretch "
+                                 f"|x'|/|A1| = {lo:.6g} < {_MIN_STRETCH:g} (the beam needs x' ≠ 0)")
+
+
 _WATCHDOG = 10  # free Newton steps without sufficient decrease before the watchdog goes back
 _PROGRESS = 50  # iterations without a new lowest Π (beyond its round-off) before a step counts as failed
 
@@ -496,10 +520,13 @@ def _curvilinear(problem, U, lam, v, E0, e_tol, t):
 def _safeguarded(problem, secant, U_start, lam):
     """The secant prediction, unless its total potential energy at λ exceeds that of the last converged
     state (both with the prescribed values at λ): a secant of displacements stretches parts that rotate
-    (a roll-up under an end moment), and the minimiser then needs more iterations than from the last state."""
+    (a roll-up under an end moment), and the minimiser then needs more iterations than from the last state;
+    or unless it collapses an element (:func:`_admissible`)."""
     def energy(U):
         try:
-            return _total(problem.evaluate(problem.impose(U, lam), lam, order=0))
+            V = problem.impose(U, lam)
+            _admissible(problem, V)
+            return _total(problem.evaluate(V, lam, order=0))
         except FloatingPointError:
             return np.inf
     return secant if energy(secant) <= energy(U_start) else U_start
@@ -560,7 +587,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
     span = lam_end - lam0
     dl_max = span / n_steps
     dl, lam, cuts, attempts = dl_max, results[-1].lam, 0, []
-    failed = []  # (iterations, seconds) of the attempts that failed since the last converged step
+    failed = []  # (iterations, seconds, error) of the attempts that failed since the last converged step
     if len(results) > 1:  # a restart regrows the last increment as the uninterrupted run does
         dl = np.sign(span) * min(abs(results[-1].lam - results[-2].lam) * opt.growth, abs(dl_max))
     t_step = None  # start of the first attempt at the next step
@@ -577,7 +604,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
         try:
             Un, out, its, hist, tim = minimise(problem, guess, lam + step, opt, U_start, history=attempt)
         except FloatingPointError as err:
-            failed.append((max(len(attempt) - 1, 0), time.perf_counter() - t0))
+            failed.append((max(len(attempt) - 1, 0), time.perf_counter() - t0, str(err)))
             attempts.append(dict(attempted_lambda=lam + step, error=str(err), residuals=attempt))
             cuts += 1
             if cuts <= opt.max_cuts and abs(step) / 2 > 1e-9 * abs(dl_max):
@@ -593,7 +620,7 @@ def solve(problem, n_steps=10, lam_end=1.0, options=None, callback=None, U0=None
                                    report) from err
         lam += step
         tim.update(failed_tries=len(failed), failed_iterations=sum(f[0] for f in failed),
-                   failed_seconds=sum(f[1] for f in failed))
+                   failed_seconds=sum(f[1] for f in failed), failed_errors=[f[2] for f in failed])
         cuts, attempts, failed = 0, [], []
         prev = results[-1]
         tim["tangent_reversal"] = problem.tangent_reversal(Un)

@@ -52,3 +52,24 @@ def test_strip_kink_is_the_angle_between_the_legs():
     sb = Scene(bare)
     sb.clamp(0)
     assert Problem(sb).strip_kink(np.zeros((bare.n_nodes, 4))) == (0.0, -1)
+
+
+@pytest.mark.parametrize("c", [1.7, 0.4, 1e-3])
+def test_min_stretch_is_the_factor_of_a_uniform_scaling(c):
+    """A straight fibre and a quarter circle (separate patches) whose control points are scaled by c about
+    the origin: every Gauss point's |x'|/|A1| is c (to round-off), so min_stretch is c; the degree-2 arc is
+    rational, its weights unchanged by the scaling.  A rigid rotation leaves it at 1."""
+    m = Model()
+    sec, mat = circular_section(1e-2), Material(1e6, 0.3)
+    m.add_patch(B.straight_patch(1.0, 3, 4), sec, mat)
+    m.add_patch(curves.circular_arc([0, 2, 0], 0.5, 0.0, np.pi / 2, degree=2, n_elements=3), sec, mat)
+    s = Scene(m)
+    s.clamp(0)
+    pb = Problem(s)
+    U = np.zeros((m.n_nodes, 4))
+    U[:, :3] = (c - 1) * m.X
+    stretch, patch = pb.min_stretch(U)
+    assert stretch == pytest.approx(c, rel=1e-13) and patch in (0, 1)
+    R = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])
+    U[:, :3] = m.X @ R.T - m.X
+    assert pb.min_stretch(U)[0] == pytest.approx(1.0, rel=1e-13)

@@ -8,7 +8,7 @@ from isofin_fx import curves
 from isofin_fx.model import Material, Model, circular_section
 from isofin_fx.problem import Problem
 from isofin_fx.scene import Scene
-from isofin_fx.solvers import NewtonOptions, minimise, solve
+from isofin_fx.solvers import ConvergenceError, NewtonOptions, minimise, solve
 
 H, LS, DROP = 0.1, 1.0, 0.8  # crown height of the truss, spring length, prescribed drop of the spring's top
 EA_BAR, EA_SPRING = 1e3, 1.0
@@ -237,3 +237,28 @@ def test_line_search_interpolates_the_energy_along_the_step(length, alphas):
         U, out = _line_search(pb, np.zeros(1), np.array([length]), 0.0, -length, 0.0, t, pb.evaluate, known)
         assert U[0] == pytest.approx(1.0, rel=1e-12) and t["line_search"] == len(alphas)
         assert pb.orders == ([2] if known is None else []) + [0] * len(alphas) + [2]
+
+
+def test_a_step_that_would_collapse_an_element_is_cut_back_and_the_run_stops_before_it():
+    """A bar (degree 1, membrane only) on the x axis, pinned at 0, its end pushed towards it by λ·0.995:
+    the only equilibrium has the uniform stretch 1 − 0.995 λ, which the prescription alone sets.  States
+    with a stretch below 0.01 (a collapsing element: the Green–Lagrange energy stays finite as the bar is
+    squeezed to a point) are outside the admissible set, so the run stops with ConvergenceError naming the
+    collapse; every step it converged has the exact stretch 1 − 0.995 λ ≥ 0.01, and those reached after a
+    cut-back name the collapse as the reason of the failed try."""
+    m = Model()
+    end = m.add_patch(curves.line([0, 0, 0], [1, 0, 0], degree=1, n_elements=1), circular_section(1e-2),
+                      Material(1e6, 0.3))[-1]
+    s = Scene(m, effects="cable")
+    s.fix(0, (0, 1, 2))
+    s.fix(end, (0, 1, 2), (-0.995, 0.0, 0.0))
+    pb = Problem(s)
+    steps = []
+    with pytest.raises(ConvergenceError, match="collapses an element of patch 0"):
+        solve(pb, n_steps=4, options=NewtonOptions.for_networks(max_cuts=4), callback=steps.append)
+    assert len(steps) >= 4  # (step 0 and the cut-back steps that converged)
+    cut = [r for r in steps[1:] if r.timings["failed_tries"]]  # converged after a cut-back: the reason kept
+    assert cut and all("collapses an element of patch 0" in r.timings["failed_errors"][-1] for r in cut)
+    for r in steps:
+        assert pb.min_stretch(r.U)[0] == pytest.approx(1 - 0.995 * r.lam, rel=1e-12)
+        assert pb.min_stretch(r.U)[0] >= 0.01
