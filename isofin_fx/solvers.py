@@ -118,8 +118,8 @@ class StepResult:
     released beyond 1e-8 of the stored energy), ``tangent_reversal``: Problem.tangent_reversal before the
     frames were rebased; ``rebased``: Gauss points rebased after the step; ``failed_tries``,
     ``failed_iterations``, ``failed_seconds``, ``failed_errors``: the attempts at larger increments that
-    failed on the way to this step (cut back), their iterations, wall time and messages; ``seconds`` is the wall time of the step, its
-    failed attempts included)."""
+    failed on the way to this step (cut back), their iterations, wall time and messages; ``seconds`` is the
+    wall time of the step, its failed attempts included)."""
 
     step: int
     lam: float
@@ -276,8 +276,9 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
 
     Returns (U, out, iterations, residual norms, timings) — ``timings["criterion"]`` names the test that
     ended the iterations — or raises FloatingPointError (no descent left: no step lowers Π beyond its
-    round-off, or its lowest value over the iterates has not fallen in _PROGRESS iterations; a reference state
-    or the result that collapses an element, :func:`_admissible`; ``opt.max_iter`` iterations; NaN).  The residual norms are appended to ``history`` (a list, if given) as they are computed.
+    round-off, or its lowest value over the iterates has not fallen in _PROGRESS iterations; a reference
+    state or the result that collapses an element, :func:`_admissible`; ``opt.max_iter`` iterations; NaN).
+    The residual norms are appended to ``history`` (a list, if given) as they are computed.
     """
     U = problem.impose(U0, lam)
     U_prev = U0 if U_prev is None else U_prev
