@@ -31,7 +31,9 @@ the energies of fibres (role "fibre" only, arcs and strips excluded, §9) by ter
 arc and strip energies, Newton iterations and times, ``min_tangent_cos`` (Problem.tangent_reversal
 before the step's frames were rebased: the largest turn of a tangent within the step when frames are
 rebased every step, the turn from the reference with ``NewtonOptions(rebase=None)``) and
-``max_strip_kink`` [rad] (Problem.strip_kink: the largest kink a junction's bending strip lets through).
+``max_strip_kink`` [rad] (Problem.strip_kink: the largest kink a junction's bending strip lets through) and
+``min_stretch`` (Problem.min_stretch: the smallest centreline stretch |x'|/|A1| of a fibre or arc; the
+minimiser's iterates keep it ≥ 0.01).
 
 Bridging fibres (§7): fibres whose two ends lie on two different constrained faces ("direct"), and chains
 of two fibres through one junction that join two different constrained faces ("two-fibre").  They are
@@ -370,7 +372,7 @@ def step_columns(bl):
              "t_kernel_assembly", "t_solve", "converged_by", "factorisations", "negative_pivots",
              "negative_pivots_max", "snap", "released_energy", "failed_tries", "failed_iterations",
              "failed_seconds", "min_tangent_cos", "min_tangent_cos_patch", "max_strip_kink",
-             "max_strip_kink_patch"]
+             "max_strip_kink_patch", "min_stretch", "min_stretch_patch"]
     return cols
 
 
@@ -413,6 +415,7 @@ def step_row(bl, problem, res):
     turn = res.timings.get("tangent_reversal")
     row["min_tangent_cos"], row["min_tangent_cos_patch"] = problem.tangent_reversal(res.U) if turn is None else turn
     row["max_strip_kink"], row["max_strip_kink_patch"] = problem.strip_kink(res.U)
+    row["min_stretch"], row["min_stretch_patch"] = problem.min_stretch(res.U)
     return row
 
 
@@ -712,6 +715,7 @@ def summarise(bl, problem, rows, wall, t_setup=0.0, t_write=0.0, error=None, rep
                max_balance_rel=float(max((r["balance_rel"] for r in steps), default=0.0)),
                min_tangent_cos=float(min((r["min_tangent_cos"] for r in rows), default=1.0)),
                max_strip_kink=float(max((r["max_strip_kink"] for r in rows), default=0.0)),
+               min_stretch=float(min((r["min_stretch"] for r in rows), default=1.0)),
                converged_by={k: sum(1 for r in steps if r.get("converged_by") == k)
                              for k in sorted({r.get("converged_by", "") for r in steps})},
                bridges=[{k: v for k, v in b.items()} for b in bl.bridges],

@@ -45,7 +45,8 @@ def test_biaxial_bars_analytic_reactions():
     membrane energy, formulation §2), λ = current/initial length.  σ_xx/E on x = 1 (A = 1) equals
     F(f0)/E (1e-8 relative); the y reaction is F(f1) + F(f2)·t_y and the x0 reaction −F(f0) − F(f2)·t_x
     (1e-8); all three bars are direct bridges between grips, carrying the whole y reaction (1e-10); the
-    faces balance the global force (1e-10 relative)."""
+    faces balance the global force (1e-10 relative); the smallest centreline stretch is 1 + ε, the
+    axis-parallel bars' (1 at the start)."""
     nm = build_model(_bars(), radius=1e-3)
     eps = 0.04
     run = run_box_test(nm, "BIAX", eps, 2, progress=False, options=TIGHT)
@@ -73,6 +74,11 @@ def test_biaxial_bars_analytic_reactions():
     assert all(r["balance_rel"] <= 1e-10 for r in run.rows)
     # pure membrane: fractions (1, 0, 0) to 1e-12
     assert row["frac_membrane"] == pytest.approx(1.0, abs=1e-12)
+    # uniformly stretched bars: the smallest centreline stretch is that of the axis-parallel bars, 1 + ε
+    # (the diagonal one's λ is 1.051; 1e-12)
+    assert lam2 > 1 + eps
+    assert row["min_stretch"] == pytest.approx(1 + eps, rel=1e-12) and row["min_stretch_patch"] in (0, 1)
+    assert run.rows[0]["min_stretch"] == pytest.approx(1.0, rel=1e-14)
 
 
 @pytest.mark.parametrize("mode,face,comp", [("UAX", "x1", 0), ("PS", "z1", 2), ("SSX", "x1", 1)])
