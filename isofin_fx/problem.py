@@ -714,9 +714,11 @@ class Problem:
         curvatures carry 1/|x'|³).  Its Green–Lagrange membrane energy does not keep it regular: the energy
         stays finite, EA/8 per unit length, as an element is squeezed to a point (the axial force vanishes
         there), so the total energy can fall along paths that collapse an element (the minimiser's
-        admissible set, :func:`~isofin_fx.solvers.minimise`).
+        admissible set, :func:`~isofin_fx.solvers.minimise`).  ValueError for a state with NaN or inf.
         """
         U = self._state(U)
+        if not np.all(np.isfinite(U[:, :3])):
+            raise ValueError("min_stretch: the state contains NaN or inf")
         worst, where = np.inf, -1
         for g in self.groups:
             lo = np.empty(len(g.cells))

@@ -299,7 +299,8 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
         return o
 
     def done(U, out, it, how):
-        _admissible(problem, U)
+        if U is not ref.U:  # (a reference state was checked when it became one)
+            _admissible(problem, U)
         t["criterion"] = how
         return U, out, it, hist, t
 

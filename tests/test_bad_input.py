@@ -50,6 +50,10 @@ CASES = {
     "empty model": (lambda: Problem(Scene(Model())), "no patches"),
     "state of the wrong shape": (lambda: Problem(Scene(_beam()[0])).strip_kink(np.zeros((2, 4))),
                                  r"state U must have shape \(n_nodes, 4\)"),
+    "stretch of a state of the wrong shape": (lambda: Problem(Scene(_beam()[0])).min_stretch(np.zeros((2, 4))),
+                                              r"state U must have shape \(n_nodes, 4\)"),
+    "stretch of a NaN state": (lambda: Problem(Scene(_beam()[0])).min_stretch(
+        np.full((_beam()[0].n_nodes, 4), np.nan)), "NaN or inf"),
     "no Newton steps": (lambda: solve(Problem(Scene(_beam()[0])), n_steps=0), "n_steps"),
     "unknown criterion": (lambda: NewtonOptions(criterion="loose"), "criterion"),
     "empty network": (lambda: network.FibreNetwork(np.zeros((0, 3)), np.zeros((0, 2), int)), "fibre|empty"),
