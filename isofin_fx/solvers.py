@@ -468,16 +468,8 @@ _MIN_STRETCH = 1e-2  # the admissible iterates: a centreline stretch |x'|/|A1| o
 
 def _admissible(problem, U):
     """Raise FloatingPointError where state U collapses a beam, fibre or arc element: a centreline stretch
-    |x'|/|A1| below _MIN_STRETCH at a Gauss point (:meth:`Problem.min_stretch`).
-
-    The beam's Green–Lagrange membrane energy stays finite as an element is squeezed to a point, so Π can
-    fall along a path that collapses one (measured: a fibre's first element next to a junction, from a
-    stretch of 0.2 to 0.03 in three iterations, then creeping towards x' = 0 with the curvature terms, ∝
-    1/|x'|³, turning singular: a stiffness of 5e23 along the residual, 1000 iterations without convergence).
-    Such a state is outside the beam theory (its frame and curvature need x' ≠ 0), as an inverted element is
-    in a continuum code, where a negative Jacobian cuts the increment back; so here: the try fails and the
-    increment is cut back.  A stretch of 0.01 is a Green–Lagrange strain of −0.49995, far beyond any accepted
-    state measured (≥ 0.19)."""
+    |x'|/|A1| below _MIN_STRETCH at a Gauss point (:meth:`Problem.min_stretch`, which says why such states
+    are outside the beam theory; the measurements behind the bound: docs/solver.md, item 5)."""
     lo, patch = problem.min_stretch(U)
     if lo < _MIN_STRETCH:
         raise FloatingPointError(f"the iterate collapses an element of patch {patch}: centreline stretch "
@@ -527,8 +519,9 @@ def _safeguarded(problem, secant, U_start, lam):
     def energy(U):
         try:
             V = problem.impose(U, lam)
+            E = _total(problem.evaluate(V, lam, order=0))  # (raises on NaN first)
             _admissible(problem, V)
-            return _total(problem.evaluate(V, lam, order=0))
+            return E
         except FloatingPointError:
             return np.inf
     return secant if energy(secant) <= energy(U_start) else U_start
