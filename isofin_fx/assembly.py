@@ -248,7 +248,8 @@ class CSRMatrix:
     (row, b·bs) of each element matrix, entries (row, b·bs + c) following it; cells: per cell group, its
     (n_el, nen) node indices (those of the layout); indptr, indices: the scalar CSR structure (row offsets
     (n_rows + 1,), column of each value (nnz,)); ``indptr[::bs]`` is the first value index of each node's
-    block row."""
+    block row.  constrained: what :func:`apply_dirichlet_csr` found for its last mask (mask, value indices
+    of the entries in constrained rows and columns, whether each is a diagonal one), kept for the next call."""
 
     A: PETSc.Mat
     values: np.ndarray
@@ -256,6 +257,7 @@ class CSRMatrix:
     cells: list
     indptr: np.ndarray
     indices: np.ndarray
+    constrained: tuple = field(default=None, repr=False)
 
 
 @numba.njit(cache=True)
@@ -356,22 +358,35 @@ def add_element_matrices_csr(M: CSRMatrix, group: int, Ke) -> None:
     _scatter_matrices(M.values, t, np.ascontiguousarray(Ke, dtype=np.float64), M.cells[group], bounds)
 
 
-@numba.njit(parallel=True, cache=True)
-def _constrain_csr(indptr, indices, values, fixed, diag):
-    for i in numba.prange(indptr.shape[0] - 1):
+@numba.njit(cache=True)
+def _constrained_entries(indptr, indices, fixed):
+    """Value indices of the entries in a constrained row or column, and a flag for the diagonal ones."""
+    n = 0
+    for i in range(indptr.shape[0] - 1):
         for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if fixed[i] or fixed[j]:
-                values[k] = diag if i == j else 0.0
+            n += fixed[i] or fixed[indices[k]]
+    at = np.empty(n, dtype=np.int64)
+    diag = np.empty(n, dtype=np.bool_)
+    n = 0
+    for i in range(indptr.shape[0] - 1):
+        for k in range(indptr[i], indptr[i + 1]):
+            if fixed[i] or fixed[indices[k]]:
+                at[n], diag[n] = k, indices[k] == i
+                n += 1
+    return at, diag
 
 
 def apply_dirichlet_csr(M: CSRMatrix, fixed, diag: float = 1.0) -> None:
     """Constrain the rows and columns of M whose ``fixed`` (n_rows,) bool entry is set, in place, as
-    :func:`apply_dirichlet` does without a right-hand side: A_cf = 0, A_fc = 0, A_cc = diag · I (one pass
-    over the values in numba, ~5× faster than PETSc's diagonal scaling)."""
+    :func:`apply_dirichlet` does without a right-hand side: A_cf = 0, A_fc = 0, A_cc = diag · I (the value
+    indices of those entries found once per mask, then one indexed store)."""
     if np.shape(fixed) != (len(M.indptr) - 1,):
         raise ValueError(f"fixed: expected one flag per row ({len(M.indptr) - 1}), got shape {np.shape(fixed)}")
-    _constrain_csr(M.indptr, M.indices, M.values, np.asarray(fixed, dtype=np.bool_), diag)
+    fixed = np.asarray(fixed, dtype=np.bool_)
+    if M.constrained is None or not np.array_equal(M.constrained[0], fixed):
+        M.constrained = (fixed.copy(),) + _constrained_entries(M.indptr, M.indices, fixed)
+    _, at, on_diag = M.constrained
+    M.values[at] = np.where(on_diag, diag, 0.0)
     M.A.stateIncrease()  # the values changed behind PETSc's back: the next factorisation must see it
 
 

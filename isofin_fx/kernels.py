@@ -561,69 +561,117 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, hinge, comps, o
 
 
 @numba.njit(parallel=True, **_fast)
-def min_stretches(X, U, cells, R, nA, skip, out):
-    """The smallest centreline stretch |x'|/|A1| over the Gauss points of each element.
+def centreline_extremes(X, U, cells, R, Q, nA, skip, stretch, cosine):
+    """The smallest centreline stretch |x'|/|A1| and the smallest cosine T·t between the frame's tangent T and
+    the current tangent t = x'/|x'| over the Gauss points of each element.
 
     X : (n_nodes, 3) reference control points; U : (n_nodes, 4) nodal state (the translations are used);
-    cells : (n_el, nen); R : (n_el, ng, 3, nen) basis and ξ-derivatives; nA : (n_el, ng) |A1|; skip :
-    (n_el,) bool, elements left out (their entry is inf).  out : (n_el,) filled in place."""
+    cells : (n_el, nen); R : (n_el, ng, 3, nen) basis and ξ-derivatives; Q : (n_el, ng, 3, 3) frame rows
+    (T, A2, A3); nA : (n_el, ng) |A1|; skip : (n_el,) bool, elements left out (their entries are inf).
+    stretch, cosine : (n_el,) outputs, filled in place (cosine −1 where x' = 0)."""
     for e in numba.prange(cells.shape[0]):
         lo = np.inf
-        if skip[e]:
-            out[e] = lo
-            continue
-        for g in range(R.shape[1]):
-            a0 = a1 = a2 = 0.0
-            for j in range(cells.shape[1]):
-                n, r = cells[e, j], R[e, g, 1, j]
-                a0 += r * (X[n, 0] + U[n, 0])
-                a1 += r * (X[n, 1] + U[n, 1])
-                a2 += r * (X[n, 2] + U[n, 2])
-            lo = min(lo, math.sqrt(a0 * a0 + a1 * a1 + a2 * a2) / nA[e, g])
-        out[e] = lo
+        co = np.inf
+        if not skip[e]:
+            for g in range(R.shape[1]):
+                a0 = a1 = a2 = 0.0
+                for j in range(cells.shape[1]):
+                    n, r = cells[e, j], R[e, g, 1, j]
+                    a0 += r * (X[n, 0] + U[n, 0])
+                    a1 += r * (X[n, 1] + U[n, 1])
+                    a2 += r * (X[n, 2] + U[n, 2])
+                na = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+                lo = min(lo, na / nA[e, g])
+                dot = Q[e, g, 0, 0] * a0 + Q[e, g, 0, 1] * a1 + Q[e, g, 0, 2] * a2
+                co = min(co, dot / na if na > 0.0 else -1.0)  # x' = 0: no direction, the worst case
+        stretch[e] = lo
+        cosine[e] = co
 
 
-def rebase_frames(Q, F, a1, a11, psi, psi1, threshold):
+@numba.njit(**_fast)
+def _rebase_point(Q, F, a1, a11, psi, psi1, threshold):
+    """Rebase the frame (Q (3, 3), F (4,), in place) of one Gauss point at its current x' = a1, x'' = a11,
+    ψ, ψ' (interpolated nodal values, before the offsets of F) if its tangent has turned past ``threshold``
+    (cosine) from the frame's.  Returns 1 if rebased, 0 if not, −1 if the tangent reversed exactly (t = −T,
+    where the frame cannot be rebased)."""
+    y0 = Q[0, 0] * a1[0] + Q[0, 1] * a1[1] + Q[0, 2] * a1[2]
+    y1 = Q[1, 0] * a1[0] + Q[1, 1] * a1[1] + Q[1, 2] * a1[2]
+    y2 = Q[2, 0] * a1[0] + Q[2, 1] * a1[1] + Q[2, 2] * a1[2]
+    r2 = y1 * y1 + y2 * y2
+    n = math.sqrt(y0 * y0 + r2)
+    if not y0 < threshold * n:
+        return 0
+    D = n + y0 if y0 >= 0.0 else r2 / max(n - y0, 1e-300)  # |y| (1 + T·t), without cancellation
+    if D <= 1e-14 * n:
+        return -1
+    m1 = Q[1, 0] * a11[0] + Q[1, 1] * a11[1] + Q[1, 2] * a11[2]
+    m2 = Q[2, 0] * a11[0] + Q[2, 1] * a11[1] + Q[2, 2] * a11[2]
+    u, v = 1.0 / D, 1.0 / (D * n)
+    t2, t3, s = y1 / n, y2 / n, n / D
+    # Λ(T, t) A2 and Λ(T, t) A3 in frame coordinates (columns of Λ(e1, t)), then the twist about t
+    dpsi = psi - F[2]
+    c, sn = math.cos(dpsi), math.sin(dpsi)
+    b2 = (-t2, 1.0 - s * t2 * t2, -s * t2 * t3)
+    b3 = (-t3, -s * t2 * t3, 1.0 - s * t3 * t3)
+    w2 = (c * b2[0] + sn * b3[0], c * b2[1] + sn * b3[1], c * b2[2] + sn * b3[2])
+    w3 = (-sn * b2[0] + c * b3[0], -sn * b2[1] + c * b3[1], -sn * b2[2] + c * b3[2])
+    tau = psi1 + F[3] - u * (y1 * F[1] - y2 * F[0]) - v * (y1 * m2 - y2 * m1)
+    na1 = math.sqrt(a1[0] * a1[0] + a1[1] * a1[1] + a1[2] * a1[2])
+    a2 = (Q[0, 0] * w2[0] + Q[1, 0] * w2[1] + Q[2, 0] * w2[2], Q[0, 1] * w2[0] + Q[1, 1] * w2[1] + Q[2, 1] * w2[2],
+          Q[0, 2] * w2[0] + Q[1, 2] * w2[1] + Q[2, 2] * w2[2])
+    a3 = (Q[0, 0] * w3[0] + Q[1, 0] * w3[1] + Q[2, 0] * w3[2], Q[0, 1] * w3[0] + Q[1, 1] * w3[1] + Q[2, 1] * w3[2],
+          Q[0, 2] * w3[0] + Q[1, 2] * w3[1] + Q[2, 2] * w3[2])
+    F[0] = (a11[0] * a2[0] + a11[1] * a2[1] + a11[2] * a2[2]) / na1
+    F[1] = (a11[0] * a3[0] + a11[1] * a3[1] + a11[2] * a3[2]) / na1
+    F[2] = psi
+    F[3] = tau - psi1
+    for i in range(3):
+        Q[0, i] = a1[i] / na1
+        Q[1, i] = a2[i]
+        Q[2, i] = a3[i]
+    return 1
+
+
+@numba.njit(parallel=True, **_fast)
+def rebase_frames(X, U, cells, sign, R, skip, Q, F, threshold, count):
     """Rebase the frames of the Gauss points whose tangent has turned past ``threshold`` from the frame's.
 
     Parameters
     ----------
-    Q : (n, 3, 3) frame rows (T, A2, A3) and F : (n, 4) frame data of :func:`element_kernel`, updated in
-        place at the selected points.
-    a1, a11 : (n, 3) current x' and x''; psi, psi1 : (n,) current twist ψ and ψ' (interpolated nodal values,
-        before the offsets of F).
+    X, U, cells, sign, R : as in :func:`element_kernel`; skip : (n_el,) bool, elements left alone (straight
+        strips have no frame).
+    Q : (n_el, ng, 3, 3) frame rows (T, A2, A3) and F : (n_el, ng, 4) frame data of :func:`element_kernel`,
+        updated in place at the selected points.
     threshold : rebase where the cosine T·t between the frame's and the current tangent is below it.
+    count : (n_el,) int64 output: the number of rebased points of each element, −1 where a tangent reversed
+        exactly (t = −T: that element is left unfinished, and the caller must raise).
 
     At a selected point the new frame is the current director triad (t, a2, a3), a_α = R(t, ψ − F_ψ)
     Λ(T, t) A_α; F becomes (t'·a2, t'·a3, ψ, τ − ψ'), with τ the current torsional strain, so that the
-    kernel's directors, strains and energy at this state are unchanged (to round-off).  Returns the number
-    of rebased points.
+    kernel's directors, strains and energy at this state are unchanged (to round-off).
     """
-    y = np.einsum("nij,nj->ni", Q, a1)
-    m = np.einsum("nij,nj->ni", Q, a11)
-    n = np.linalg.norm(y, axis=1)
-    sel = np.flatnonzero(y[:, 0] < threshold * n)
-    if sel.size == 0:
-        return 0
-    y, m, n, Qs, Fs = y[sel], m[sel], n[sel], Q[sel], F[sel]
-    r2 = y[:, 1] ** 2 + y[:, 2] ** 2
-    D = np.where(y[:, 0] >= 0.0, n + y[:, 0], r2 / np.maximum(n - y[:, 0], 1e-300))  # |y| (1 + T·t), no cancellation
-    if np.any(D <= 1e-14 * n):
-        raise FloatingPointError("a tangent reversed exactly (t = -T) within one step: the frame cannot be "
-                                 "rebased; use smaller load steps")
-    u, v = 1.0 / D, 1.0 / (D * n)
-    t2, t3, s = y[:, 1] / n, y[:, 2] / n, n / D
-    # Λ(T, t) A2 and Λ(T, t) A3 in frame coordinates (columns of Λ(e1, t)), then the twist about t
-    b2 = np.stack([-t2, 1.0 - s * t2 * t2, -s * t2 * t3], axis=1)
-    b3 = np.stack([-t3, -s * t2 * t3, 1.0 - s * t3 * t3], axis=1)
-    dpsi = psi[sel] - Fs[:, 2]
-    c, sn = np.cos(dpsi)[:, None], np.sin(dpsi)[:, None]
-    a2 = np.einsum("nji,nj->ni", Qs, c * b2 + sn * b3)
-    a3 = np.einsum("nji,nj->ni", Qs, -sn * b2 + c * b3)
-    tau = (psi1[sel] + Fs[:, 3] - u * (y[:, 1] * Fs[:, 1] - y[:, 2] * Fs[:, 0])
-           - v * (y[:, 1] * m[:, 2] - y[:, 2] * m[:, 1]))
-    na1 = np.linalg.norm(a1[sel], axis=1)
-    Q[sel] = np.stack([a1[sel] / na1[:, None], a2, a3], axis=1)
-    F[sel] = np.stack([np.einsum("ni,ni->n", a11[sel], a2) / na1, np.einsum("ni,ni->n", a11[sel], a3) / na1,
-                       psi[sel], tau - psi1[sel]], axis=1)
-    return int(sel.size)
+    n_el, ng, _, nen = R.shape
+    for e in numba.prange(n_el):
+        count[e] = 0
+        if skip[e]:
+            continue
+        a1 = np.empty(3)
+        a11 = np.empty(3)
+        for g in range(ng):
+            a1[:] = 0.0
+            a11[:] = 0.0
+            psi = psi1 = 0.0
+            for j in range(nen):
+                node = cells[e, j]
+                for k in range(3):
+                    x = X[node, k] + U[node, k]
+                    a1[k] += R[e, g, 1, j] * x
+                    a11[k] += R[e, g, 2, j] * x
+                th = sign[e, j] * U[node, 3]
+                psi += R[e, g, 0, j] * th
+                psi1 += R[e, g, 1, j] * th
+            r = _rebase_point(Q[e, g], F[e, g], a1, a11, psi, psi1, threshold)
+            if r < 0:
+                count[e] = -1
+                break
+            count[e] += r

@@ -14,7 +14,7 @@ from petsc4py import PETSc
 
 from . import assembly
 from .couples import complex_jacobian
-from .kernels import element_kernel, min_stretches, rebase_frames
+from .kernels import centreline_extremes, element_kernel, rebase_frames
 from .model import ROLES, element_groups
 from .scene import EFFECTS, infer_effects, split_effects
 
@@ -102,7 +102,9 @@ class Problem:
         self._hold_rank = self._block_ranks([h.nodes for h in self.holds])
         self._buffers = [dict(Ke=np.zeros((g.cells.shape[0],) + (self.bs * g.cells.shape[1],) * 2),
                               Fe=np.zeros((g.cells.shape[0], self.bs * g.cells.shape[1])),
-                              En=np.zeros((g.cells.shape[0], 3))) for g in self.groups]
+                              En=np.zeros((g.cells.shape[0], 3)),
+                              dofs=(g.cells[:, :, None] * self.bs + np.arange(self.bs)).ravel())  # as Fe, node-major
+                         for g in self.groups]
         # seconds in kernels and assembly (per evaluate), solve_linear (of which ``factor``: constraints +
         # factorisation), and the call counts
         self.timings = dict(kernel=0.0, assembly=0.0, evaluations=0, solve=0.0, solves=0, factor=0.0,
@@ -261,21 +263,17 @@ class Problem:
             return 0
         if (self.tangent_reversal(U) if reversal is None else reversal)[0] >= threshold:
             return 0
-        U = np.asarray(U, dtype=float)
+        U = self._state(U)
         x = self.scene.model.X + U[:, :3]
         count = 0
         for g in self.groups:
-            el = np.flatnonzero(~g.hinge)  # straight strips have no frame (kernels.hinge_energy)
-            xe = x[g.cells[el]]
-            th = g.sign[el] * U[g.cells[el], 3]
-            R = g.R[el]
-            n = el.size * g.wq.shape[1]
-            Q, F = g.Q[el].reshape(n, 3, 3), g.F[el].reshape(n, 4)
-            count += rebase_frames(Q, F, np.einsum("egj,ejk->egk", R[:, :, 1], xe).reshape(n, 3),
-                                   np.einsum("egj,ejk->egk", R[:, :, 2], xe).reshape(n, 3),
-                                   np.einsum("egj,ej->eg", R[:, :, 0], th).ravel(),
-                                   np.einsum("egj,ej->eg", R[:, :, 1], th).ravel(), np.inf)
-            g.Q[el], g.F[el] = Q.reshape((el.size,) + g.Q.shape[1:]), F.reshape((el.size,) + g.F.shape[1:])
+            done = np.empty(len(g.cells), dtype=np.int64)
+            rebase_frames(self.scene.model.X, U, g.cells, g.sign, g.R, g.hinge, g.Q, g.F, np.inf, done)
+            if np.any(done < 0):
+                raise FloatingPointError(f"a tangent of patch {int(g.patch[np.argmax(done < 0)])} reversed exactly "
+                                         f"(t = -T) within one step: the frame cannot be rebased; use smaller "
+                                         f"load steps")
+            count += int(done.sum())
         for term in self.couples + self.joints:  # the end frames of rotation terms move with the kernel's
             for fr in term.frames():
                 fr.rebase(x[fr.nodes], U[fr.nodes, 3])
@@ -312,7 +310,7 @@ class Problem:
             for term in range(3):
                 energy[:, term] += np.bincount(g.role[sl], En[:, term], len(ROLES))
             if order >= 1:
-                idx = (g.cells[sl, :, None] * self.bs + np.arange(self.bs)).ravel()  # node-major, as Fe
+                idx = buf["dofs"][lo * Fe.shape[1]:hi * Fe.shape[1]]
                 f_int += np.bincount(idx, Fe.ravel(), self.n_dofs)
                 f_abs += np.bincount(idx, np.abs(Fe).ravel(), self.n_dofs)
             if order >= 2 and self._csr:
@@ -719,14 +717,7 @@ class Problem:
         U = self._state(U)
         if not np.all(np.isfinite(U[:, :3])):
             raise ValueError("min_stretch: the state contains NaN or inf")
-        worst, where = np.inf, -1
-        for g in self.groups:
-            lo = np.empty(len(g.cells))
-            min_stretches(self.scene.model.X, U, g.cells, g.R, g.nA, g.role == ROLES.index("strip"), lo)
-            e = int(np.argmin(lo))
-            if lo[e] < worst:
-                worst, where = float(lo[e]), int(g.patch[e])
-        return worst, where
+        return self._centreline_extremes(U)[0]
 
     def tangent_reversal(self, U):
         """Smallest cosine T·t between the frame's and the current tangent over all Gauss points of the
@@ -737,18 +728,21 @@ class Problem:
         itself, e.g. a loop at a gripped end) the twist parametrisation degenerates and Newton stalls or
         oscillates; :meth:`update_frames` rebases such points (T is then the rebased frame's tangent).
         """
-        x = self.scene.model.X + self._state(U)[:, :3]
-        worst, where = np.inf, -1
+        return self._centreline_extremes(U)[1]
+
+    def _centreline_extremes(self, U):
+        """((smallest stretch, patch), (smallest cosine T·t, patch)) over the Gauss points of the beam, fibre
+        and arc patches at U (:func:`~isofin_fx.kernels.centreline_extremes`); (inf, -1) without them."""
+        U = self._state(U)
+        out = [(np.inf, -1), (np.inf, -1)]
         for g in self.groups:
-            keep = g.role != ROLES.index("strip")
-            if not keep.any():
-                continue
-            a1 = np.einsum("egj,ejk->egk", g.R[keep, :, 1], x[g.cells[keep]])
-            c = np.einsum("egk,egk->eg", a1, g.Q[keep, :, 0]) / np.linalg.norm(a1, axis=-1)
-            e = int(np.argmin(c.min(axis=1)))
-            if c[e].min() < worst:
-                worst, where = float(c[e].min()), int(g.patch[keep][e])
-        return worst, where
+            lo, co = np.empty(len(g.cells)), np.empty(len(g.cells))
+            centreline_extremes(self.scene.model.X, U, g.cells, g.R, g.Q, g.nA, g.role == ROLES.index("strip"), lo, co)
+            for k, v in enumerate((lo, co)):
+                e = int(np.argmin(v))
+                if v[e] < out[k][0]:
+                    out[k] = (float(v[e]), int(g.patch[e]))
+        return out
 
     def strip_kink(self, U):
         """Largest kink θ [rad] between the two legs of a straight bending strip at state U, and its patch:

@@ -161,6 +161,15 @@ def test_csr_matrix_threads_and_constraints(bs):
     ksp.solve(b, x)
     np.testing.assert_allclose(x.array, spla.spsolve(ref.tocsc(), b.array), rtol=1e-8,
                                atol=1e-10 * np.abs(x.array).max())
+    # another mask on the same matrix (re-assembled): its own entries, not those found for the first one
+    M.values[:] = 0.0
+    for k, Ke in enumerate(Kes):
+        asm.add_element_matrices_csr(M, k, Ke)
+    other = np.roll(fixed, 3)
+    asm.apply_dirichlet_csr(M, other)
+    keep = sps.diags((~other).astype(float))
+    assert sps.linalg.norm(to_scipy(M.A) - (keep @ K @ keep + sps.diags(other.astype(float)))) <= \
+        1e-13 * sps.linalg.norm(K)
     with pytest.raises(ValueError, match="one flag per row"):
         asm.apply_dirichlet_csr(M, fixed[:-1])
 

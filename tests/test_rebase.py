@@ -26,6 +26,22 @@ def _kernel_energy(Q, F, nA, M, a1, a11, psi, psi1):
                                  K[0] / nA**3, K[1] / nA**3, K[2] / nA**3, K[3] / nA, 0, J, g, H))
 
 
+def _rebase(Q, F, a1, a11, psi, psi1, threshold):
+    """kernels.rebase_frames on points (Q (n, 3, 3), F (n, 4), a1, a11 (n, 3), ψ, ψ' (n,); in place), each as a
+    one-point element of three nodes whose basis picks x' = x_1, x'' = x_2, ψ = θ_0, ψ' = θ_1.  Returns
+    the count per point (1 rebased, 0 not, −1 exact reversal)."""
+    n = len(Q)
+    U = np.zeros((3 * n, 4))
+    U[1::3, :3], U[2::3, :3], U[0::3, 3], U[1::3, 3] = a1, a11, psi, psi1
+    R = np.zeros((n, 1, 3, 3))
+    R[:, 0] = np.eye(3)
+    Qe, Fe, count = Q[:, None].copy(), F[:, None].copy(), np.empty(n, dtype=np.int64)
+    rebase_frames(np.zeros((3 * n, 3)), U, np.arange(3 * n).reshape(n, 3), np.ones((n, 3)), R,
+                  np.zeros(n, dtype=bool), Qe, Fe, threshold, count)
+    Q[:], F[:] = Qe[:, 0], Fe[:, 0]
+    return count
+
+
 def _state(A1, A11, spread):
     return A1 + spread * rng.normal(size=3), A11 + rng.normal(size=3), *rng.normal(size=2)
 
@@ -42,8 +58,8 @@ def test_rebased_kernel_matches_literal_composed_operators(trial, n_rebases):
     for _ in range(n_rebases):
         b1, b11, phi, phi1 = _state(A1, A11, 0.8)
         before = _kernel_energy(Qw, F, nA, M, b1, b11, phi, phi1)
-        n = rebase_frames(Qw[None], F[None], b1[None], b11[None], np.array([phi]), np.array([phi1]), 1.0)
-        assert n == 1
+        n = _rebase(Qw[None], F[None], b1[None], b11[None], np.array([phi]), np.array([phi1]), 1.0)
+        assert n.tolist() == [1]
         after = _kernel_energy(Qw, F, nA, M, b1, b11, phi, phi1)
         np.testing.assert_allclose(after, before, rtol=1e-12, atol=1e-14 * before.max())  # same state, same energy
         np.testing.assert_allclose(Qw @ Qw.T, np.eye(3), atol=1e-14)  # still a triad
@@ -62,13 +78,14 @@ def test_rebase_selects_by_the_cosine_threshold():
     Q = np.tile(np.eye(3), (3, 1, 1))
     F = np.zeros((3, 4))
     a1 = np.array([[1.0, 0.1, 0.0], [-1.0, 0.2, 0.1], [0.2, 1.0, 0.0]])  # cosines 0.995, −0.976, 0.196
-    n = rebase_frames(Q, F, a1, np.zeros((3, 3)), np.zeros(3), np.zeros(3), 0.0)
-    assert n == 1
+    n = _rebase(Q, F, a1, np.zeros((3, 3)), np.zeros(3), np.zeros(3), 0.0)
+    assert n.tolist() == [0, 1, 0]
     np.testing.assert_array_equal(Q[[0, 2]], np.tile(np.eye(3), (2, 1, 1)))
     np.testing.assert_allclose(Q[1, 0], a1[1] / np.linalg.norm(a1[1]), rtol=1e-15)
-    with pytest.raises(FloatingPointError, match="reversed exactly"):
-        rebase_frames(np.eye(3)[None].copy(), np.zeros((1, 4)), np.array([[-2.0, 0.0, 0.0]]), np.zeros((1, 3)),
-                      np.zeros(1), np.zeros(1), 0.0)
+    Q = np.eye(3)[None].copy()
+    assert _rebase(Q, np.zeros((1, 4)), np.array([[-2.0, 0.0, 0.0]]), np.zeros((1, 3)), np.zeros(1), np.zeros(1),
+                   0.0).tolist() == [-1]  # t = −T exactly: left alone, flagged
+    np.testing.assert_array_equal(Q[0], np.eye(3))
     with pytest.raises(ValueError, match="rebase"):
         NewtonOptions(rebase=1.5)
 
@@ -123,3 +140,17 @@ def test_linear_forces_refuse_rebased_frames():
         pb.linear_forces(np.zeros(pb.n_dofs))
     with pytest.raises(ValueError, match="threshold must be"):
         pb.update_frames(np.zeros((pb.n_nodes, 4)), threshold=1.5)
+
+
+def test_an_exactly_reversed_tangent_is_named():
+    """A cantilever mirrored through its clamp (x → −x: every tangent t = −T exactly) cannot be rebased:
+    Problem.update_frames raises FloatingPointError naming the patch instead of leaving a singular frame."""
+    from isofin_fx import benchmarks as B
+
+    scene, _ = B.cantilever_scene(force=(0.0, 0.0, 1.0), torque=0.1, n_elements=2)
+    pb = Problem(scene)
+    U = np.zeros((pb.n_nodes, 4))
+    U[:, 0] = -2.0 * scene.model.X[:, 0]
+    assert pb.tangent_reversal(U)[0] == -1.0
+    with pytest.raises(FloatingPointError, match="tangent of patch 0 reversed exactly"):
+        pb.update_frames(U, 1.0)
