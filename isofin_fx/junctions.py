@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -164,9 +165,13 @@ class NetworkModel:
 
     def rebuild(self, exclude_fibres=()):
         """The same construction (same δ, frames, wave numbers) without the fibres ``exclude_fibres``
-        (in addition to those already excluded)."""
+        (in addition to those already excluded).  It does not repeat this model's warnings
+        (:class:`~isofin_fx.checks.ModelWarning`): the rebuilt model is a part of this one, so whatever it
+        could warn about, this model's build already did (its ``counts`` still hold the figures)."""
         ex = tuple(sorted(set(self.excluded) | {int(i) for i in exclude_fibres}))
-        return build_model(self.network, exclude_fibres=ex, **self.params)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", checks.ModelWarning)
+            return build_model(self.network, exclude_fibres=ex, **self.params)
 
 
 def junction_order(directions):

@@ -2,12 +2,14 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from isofin_fx import curves
+from isofin_fx.checks import ModelWarning
 from isofin_fx.curves import Curve, evaluate
 from isofin_fx.junctions import PERIODS, Undulation, build_model, junction_order
 from isofin_fx.model import ROLES
@@ -455,3 +457,17 @@ def test_exclude_fibres_keeps_the_rest(case2):
                   for jn in nm.junctions)
     assert nm2.counts["arcs"] == nm.counts["arcs"] - n_touch
     assert nm2.counts["excluded_fibres"] == len(ex)
+
+
+def test_a_rebuild_does_not_repeat_the_model_warnings():
+    """Undulated Case2 has fibres closer than their diameter (a ModelWarning at its build); the part of it
+    that box_scene rebuilds without unsupported fibres keeps those pairs (counted in its figures) but is not
+    warned about a second time."""
+    net = load_mat(reference_network("straight", "Case2.mat"))
+    und = Undulation(0.025, relative=True, seed=1)
+    with pytest.warns(ModelWarning, match="closer than their diameter"):
+        nm = build_model(net, radius=1e-3, undulation=und)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ModelWarning)
+        nm2 = nm.rebuild([69, 71, 72, 73, 137, 181])
+    assert nm2.counts["close_fibre_pairs"] == nm.counts["close_fibre_pairs"] >= 1
