@@ -644,7 +644,8 @@ def rebase_frames(X, U, cells, sign, R, skip, Q, F, threshold, count):
         updated in place at the selected points.
     threshold : rebase where the cosine T·t between the frame's and the current tangent is below it.
     count : (n_el,) int64 output: the number of rebased points of each element, −1 where a tangent reversed
-        exactly (t = −T: that element is left unfinished, and the caller must raise).
+        exactly (t = −T; other points may have been rebased already: :meth:`Problem.update_frames` then puts
+        every frame back and raises).
 
     At a selected point the new frame is the current director triad (t, a2, a3), a_α = R(t, ψ − F_ψ)
     Λ(T, t) A_α; F becomes (t'·a2, t'·a3, ψ, τ − ψ'), with τ the current torsional strain, so that the

@@ -265,11 +265,13 @@ class Problem:
             return 0
         U = self._state(U)
         x = self.scene.model.X + U[:, :3]
-        count = 0
+        count, before = 0, [(g.Q.copy(), g.F.copy()) for g in self.groups]
         for g in self.groups:
             done = np.empty(len(g.cells), dtype=np.int64)
             rebase_frames(self.scene.model.X, U, g.cells, g.sign, g.R, g.hinge, g.Q, g.F, np.inf, done)
-            if np.any(done < 0):
+            if np.any(done < 0):  # all frames as they were, then the error
+                for h, (Q, F) in zip(self.groups, before):
+                    h.Q[:], h.F[:] = Q, F
                 raise FloatingPointError(f"a tangent of patch {int(g.patch[np.argmax(done < 0)])} reversed exactly "
                                          f"(t = -T) within one step: the frame cannot be rebased; use smaller "
                                          f"load steps")

@@ -143,14 +143,34 @@ def test_linear_forces_refuse_rebased_frames():
 
 
 def test_an_exactly_reversed_tangent_is_named():
-    """A cantilever mirrored through its clamp (x → −x: every tangent t = −T exactly) cannot be rebased:
-    Problem.update_frames raises FloatingPointError naming the patch instead of leaving a singular frame."""
-    from isofin_fx import benchmarks as B
+    """Two straight beams, the first mirrored through its start (x → −x: every tangent t = −T exactly), the
+    second turned by 90° about z: the first cannot be rebased, so Problem.update_frames raises
+    FloatingPointError naming its patch, and leaves every frame as it was — also the second beam's, which
+    alone could have been rebased."""
+    from isofin_fx import curves
+    from isofin_fx.model import Material, Model, circular_section
 
-    scene, _ = B.cantilever_scene(force=(0.0, 0.0, 1.0), torque=0.1, n_elements=2)
-    pb = Problem(scene)
+    m = Model()
+    sec, mat = circular_section(1e-2), Material(1e6, 0.3)
+    first = m.add_patch(curves.line([0, 0, 0], [1, 0, 0], degree=3, n_elements=2), sec, mat)
+    second = m.add_patch(curves.line([0, 1, 0], [1, 1, 0], degree=3, n_elements=2), sec, mat)
+    s = Scene(m, effects="spatial")
+    for nodes in (first, second):
+        s.fix(nodes[0], (0, 1, 2, 3))
+    pb = Problem(s)
+    X = s.model.X
     U = np.zeros((pb.n_nodes, 4))
-    U[:, 0] = -2.0 * scene.model.X[:, 0]
-    assert pb.tangent_reversal(U)[0] == -1.0
+    U[first, 0] = -2.0 * X[first, 0]
+    U[second, :3] = X[second] @ Rotation.from_rotvec([0, 0, np.pi / 2]).as_matrix().T - X[second]
+    assert pb.tangent_reversal(U) == (-1.0, 0)
+    frames = [(g.Q.copy(), g.F.copy()) for g in pb.groups]
     with pytest.raises(FloatingPointError, match="tangent of patch 0 reversed exactly"):
         pb.update_frames(U, 1.0)
+    for g, (Q, F) in zip(pb.groups, frames):  # left as they were
+        np.testing.assert_array_equal(g.Q, Q)
+        np.testing.assert_array_equal(g.F, F)
+    U[first] = 0.0  # without the reversal the second beam's frames turn with it
+    assert pb.update_frames(U, 1.0) == sum(g.wq.size for g in pb.groups)
+    sel = pb.groups[0].patch == 1
+    T = pb.groups[0].Q[sel][:, :, 0]  # (n_el, ng, 3) the tangents of the second beam's frames: +y now
+    np.testing.assert_allclose(T, np.broadcast_to([0.0, 1.0, 0.0], T.shape), atol=1e-15)
