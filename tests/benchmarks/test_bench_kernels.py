@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from isofin_fx import benchmarks as B
-from isofin_fx.kernels import element_kernel, point_energy
+from isofin_fx.kernels import centreline_extremes, element_kernel, point_energy, rebase_frames
 from isofin_fx.problem import Problem
 
 
@@ -109,6 +109,52 @@ def test_kernel_throughput(benchmark, fibre_group, one_thread, order):
     benchmark(run)
     assert np.all(np.isfinite(Ke if order == 2 else Fe)) and En.sum() > 0
     _per_core(benchmark, run, g.R.shape[0] * g.R.shape[1])
+
+
+def test_rebase_throughput(benchmark, fibre_group, one_thread):
+    """Every frame of the fibre group rebased onto the current directors (kernels.rebase_frames, as after each
+    step); the energy at that state is unchanged by it (1e-12 relative: the rebasing's defining property)."""
+    m, g, U = fibre_group
+    Q0, F0 = g.Q.copy(), g.F.copy()
+    count = np.empty(len(g.cells), dtype=np.int64)
+    comps, none = np.arange(4), np.zeros(len(g.cells), dtype=bool)
+    n_el, nd = g.cells.shape[0], 4 * g.cells.shape[1]
+    Fe, En = np.zeros((n_el, nd)), np.zeros((n_el, 3))
+
+    def energy(Q, F):
+        element_kernel(m.X, U, g.cells, g.sign, g.R, g.wq, Q, g.nA, g.Mr, F, g.coef, g.hinge, comps, 0,
+                       np.zeros((1, 1, 1)), Fe, En)
+        return En.sum(axis=0)
+
+    before = energy(Q0, F0)
+
+    def run():
+        g.Q[:], g.F[:] = Q0, F0
+        rebase_frames(m.X, U, g.cells, g.sign, g.R, none, g.Q, g.F, np.inf, count)
+
+    try:
+        benchmark(run)
+        assert count.sum() == g.wq.size
+        np.testing.assert_allclose(energy(g.Q, g.F), before, rtol=1e-12)
+        _per_core(benchmark, run, g.wq.size)
+    finally:
+        g.Q[:], g.F[:] = Q0, F0
+
+
+def test_centreline_extremes_throughput(benchmark, fibre_group, one_thread):
+    """The smallest stretch and cosine T·t per element (the minimiser's admissibility check at every
+    reference state): the stretch equals |R' x|/|A1| computed by numpy (1e-14)."""
+    m, g, U = fibre_group
+    lo, co = np.empty(len(g.cells)), np.empty(len(g.cells))
+    none = np.zeros(len(g.cells), dtype=bool)
+
+    def run():
+        centreline_extremes(m.X, U, g.cells, g.R, g.Q, g.nA, none, lo, co)
+
+    benchmark(run)
+    a1 = np.einsum("egj,ejk->egk", g.R[:, :, 1], (m.X + U[:, :3])[g.cells])
+    np.testing.assert_allclose(lo, (np.linalg.norm(a1, axis=-1) / g.nA).min(axis=1), rtol=1e-14)
+    _per_core(benchmark, run, g.wq.size)
 
 
 def test_newton_iteration_bend45(benchmark):
