@@ -716,9 +716,6 @@ class Problem:
         there), so the total energy can fall along paths that collapse an element (the minimiser's
         admissible set, :func:`~isofin_fx.solvers.minimise`).  ValueError for a state with NaN or inf.
         """
-        U = self._state(U)
-        if not np.all(np.isfinite(U[:, :3])):
-            raise ValueError("min_stretch: the state contains NaN or inf")
         return self._centreline_extremes(U)[0]
 
     def tangent_reversal(self, U):
@@ -729,13 +726,17 @@ class Problem:
         from T to t, which is singular at t = −T.  As the cosine approaches −1 (a fibre folding back on
         itself, e.g. a loop at a gripped end) the twist parametrisation degenerates and Newton stalls or
         oscillates; :meth:`update_frames` rebases such points (T is then the rebased frame's tangent).
+        ValueError for a state with NaN or inf.
         """
         return self._centreline_extremes(U)[1]
 
     def _centreline_extremes(self, U):
         """((smallest stretch, patch), (smallest cosine T·t, patch)) over the Gauss points of the beam, fibre
-        and arc patches at U (:func:`~isofin_fx.kernels.centreline_extremes`); (inf, -1) without them."""
+        and arc patches at U (:func:`~isofin_fx.kernels.centreline_extremes`); (inf, -1) without them.
+        ValueError for a state with NaN or inf (its tangents have no direction)."""
         U = self._state(U)
+        if not np.all(np.isfinite(U[:, :3])):
+            raise ValueError("the state contains NaN or inf: no centreline stretch or tangent direction")
         out = [(np.inf, -1), (np.inf, -1)]
         for g in self.groups:
             lo, co = np.empty(len(g.cells)), np.empty(len(g.cells))

@@ -54,6 +54,10 @@ CASES = {
                                               r"state U must have shape \(n_nodes, 4\)"),
     "stretch of a NaN state": (lambda: Problem(Scene(_beam()[0])).min_stretch(
         np.full((_beam()[0].n_nodes, 4), np.nan)), "NaN or inf"),
+    "tangent turn of a NaN state": (lambda: Problem(Scene(_beam()[0])).tangent_reversal(
+        np.full((_beam()[0].n_nodes, 4), np.nan)), "NaN or inf"),
+    "frames rebased at an inf state": (lambda: Problem(Scene(_beam()[0], effects="spatial")).update_frames(
+        np.full((_beam()[0].n_nodes, 4), np.inf), 1.0), "NaN or inf"),
     "no Newton steps": (lambda: solve(Problem(Scene(_beam()[0])), n_steps=0), "n_steps"),
     "unknown criterion": (lambda: NewtonOptions(criterion="loose"), "criterion"),
     "empty network": (lambda: network.FibreNetwork(np.zeros((0, 3)), np.zeros((0, 2), int)), "fibre|empty"),

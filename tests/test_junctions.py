@@ -460,14 +460,18 @@ def test_exclude_fibres_keeps_the_rest(case2):
 
 
 def test_a_rebuild_does_not_repeat_the_model_warnings():
-    """Undulated Case2 has fibres closer than their diameter (a ModelWarning at its build); the part of it
-    that box_scene rebuilds without unsupported fibres keeps those pairs (counted in its figures) but is not
-    warned about a second time."""
-    net = load_mat(reference_network("straight", "Case2.mat"))
-    und = Undulation(0.025, relative=True, seed=1)
-    with pytest.warns(ModelWarning, match="closer than their diameter"):
-        nm = build_model(net, radius=1e-3, undulation=und)
+    """A generated 30-seed network with r = 0.01 has thick fibres and fibres closer than their diameter (two
+    ModelWarnings at its build); the part of it that box_scene would rebuild without a fibre keeps both (in
+    its figures: 9 close pairs, a shear parameter of 0.79) but is not warned about a second time."""
+    net = voronoi_network(30, 1)
+    with pytest.warns(ModelWarning) as record:
+        nm = build_model(net, radius=1e-2)
+    messages = " ".join(str(w.message) for w in record)
+    assert "shear parameter" in messages and "closer than their diameter" in messages
     with warnings.catch_warnings():
         warnings.simplefilter("error", ModelWarning)
-        nm2 = nm.rebuild([69, 71, 72, 73, 137, 181])
-    assert nm2.counts["close_fibre_pairs"] == nm.counts["close_fibre_pairs"] >= 1
+        nm2 = nm.rebuild([0])
+    assert nm2.counts["excluded_fibres"] == 1
+    assert nm2.counts["close_fibre_pairs"] == nm.counts["close_fibre_pairs"] == 9
+    assert nm2.counts["max_shear_parameter"] == pytest.approx(nm.counts["max_shear_parameter"], rel=1e-12)
+    assert nm2.counts["max_shear_parameter"] > 0.1
