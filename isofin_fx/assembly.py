@@ -396,13 +396,18 @@ def finish_matrix(A: PETSc.Mat) -> None:
 
 
 @numba.njit(cache=True)
-def _scatter_add(out, cells, Fe, bs):
+def _scatter_add(out, out_abs, cells, Fe, bs):
+    """out += Fe and, unless out_abs is empty, out_abs += |Fe| (node-major element vectors), in element order."""
     n_el, nen = cells.shape
+    absolute = out_abs.shape[0] > 0
     for e in range(n_el):
         for a in range(nen):
             base = cells[e, a] * bs
             for c in range(bs):
-                out[base + c] += Fe[e, a * bs + c]
+                v = Fe[e, a * bs + c]
+                out[base + c] += v
+                if absolute:
+                    out_abs[base + c] += abs(v)
 
 
 def add_element_vectors(b: PETSc.Vec, cells_local, Fe) -> None:
@@ -413,7 +418,15 @@ def add_element_vectors(b: PETSc.Vec, cells_local, Fe) -> None:
     bs = b.getBlockSize()
     with b.localForm() as loc:
         cells, Fe = _check_element_arrays(cells_local, Fe, bs, loc.getSize() // bs, 1, "Fe")
-        _scatter_add(loc.array, cells, Fe, bs)
+        _scatter_add(loc.array, np.empty(0), cells, Fe, bs)
+
+
+def add_element_forces(f, f_abs, cells, Fe) -> None:
+    """Add element vectors Fe (n_el, bs·nen, node-major) into the arrays f and f_abs (n_nodes·bs,) of the
+    nodes ``cells`` (n_el, nen): f += Fe and f_abs += |Fe| (the round-off scale of the sum), summed in
+    element order."""
+    cells = np.asarray(cells)
+    _scatter_add(f, f_abs, cells, Fe, Fe.shape[1] // cells.shape[1])
 
 
 def finish_vector(b: PETSc.Vec) -> None:

@@ -47,10 +47,14 @@ import numba
 
 _fast = dict(cache=True, nogil=True, fastmath=False)
 
+# a Gauss point's linearisation for the mixed-integration-point tangent (point_energy's ``lin``): q (8), the
+# strains e = (ε, κ2, κ3, τ) (4), the gradients of κ2, κ3, τ in q (3 × 8; ε's is (y, 0)), a validity flag
+LIN = 37
+NO_LIN = np.zeros((0, 0, LIN))  # element_kernel's ``lin`` when no linearisation is kept
 
 
 @numba.njit(**_fast)
-def point_energy(y, m, psi, psi1, nA, M2, M3, F2, F3, ka, kb2, kb3, kt, order, J, grad, hess):
+def point_energy(y, m, psi, psi1, nA, M2, M3, F2, F3, ka, kb2, kb3, kt, order, J, grad, hess, lin, mixed):
     """Energy density of one Gauss point in frame coordinates, with its gradient and Hessian.
 
     Parameters
@@ -64,6 +68,12 @@ def point_energy(y, m, psi, psi1, nA, M2, M3, F2, F3, ka, kb2, kb3, kt, order, J
     order : 0 energy only, 1 also ``grad``, 2 also ``hess``.
     J : (12, 13) work array.  grad : (8,) and hess : (8, 8) outputs, derivatives with respect to
         (y1, y2, y3, m1, m2, m3, ψ, ψ').
+    lin : (LIN,) the point's linearisation, or an empty array (none kept).  At order ≥ 1 the current q,
+        strains and strain gradients are stored in it (and marked valid).  ``mixed`` (order 2, with a valid
+        ``lin``): the Hessian's geometric part uses the stresses k_c (e_c + ∇e_c · (q − q_lin)) of the
+        strains linearised at the stored point — the previous iterate's — instead of k_c e_c(q): the
+        mixed-integration-point tangent (Magisano, Leonetti & Garcea, CMAME 313, 2017).  Energy and gradient
+        are unchanged; the tangent equals the Hessian up to O(|q − q_lin|²).
 
     Returns
     -------
@@ -137,10 +147,30 @@ def point_energy(y, m, psi, psi1, nA, M2, M3, F2, F3, ka, kb2, kb3, kt, order, J
     fm = ka * eps
     for i in range(3):
         grad[i] += fm * y[i]
+    if lin.shape[0] > 0:
+        if mixed and order == 2 and lin[36] == 1.0:
+            dq = J[11]
+            dq[0], dq[1], dq[2], dq[3] = y0 - lin[0], y1 - lin[1], y2 - lin[2], m0 - lin[3]
+            dq[4], dq[5], dq[6], dq[7] = m1 - lin[4], m2 - lin[5], psi - lin[6], psi1 - lin[7]
+            e_m = lin[8] + lin[0] * dq[0] + lin[1] * dq[1] + lin[2] * dq[2]
+            e_b2, e_b3, e_t = lin[9], lin[10], lin[11]
+            for i in range(8):
+                e_b2 += lin[12 + i] * dq[i]
+                e_b3 += lin[20 + i] * dq[i]
+                e_t += lin[28 + i] * dq[i]
+            fm, fB, fC, fT = ka * e_m, kb2 * e_b2, kb3 * e_b3, kt * e_t
+        lin[0], lin[1], lin[2], lin[3], lin[4], lin[5], lin[6], lin[7] = y0, y1, y2, m0, m1, m2, psi, psi1
+        lin[8], lin[9], lin[10], lin[11] = eps, k2, k3, tau
+        for i in range(8):
+            lin[12 + i] = dk2[i]
+            lin[20 + i] = dk3[i]
+            lin[28 + i] = dt[i]
+        lin[36] = 1.0
     if order == 1:
         return Wm, Wb, Wt
 
-    # Hessian: Σ k ∇f ∇fᵀ + σ_f H_f over f = ε, κ2, κ3, τ, σ_f = k f (fm, fB, fC, fT above); upper
+    # Hessian: Σ k ∇f ∇fᵀ + σ_f H_f over f = ε, κ2, κ3, τ, σ_f = k f (fm, fB, fC, fT above, or the mixed
+    # point's); upper
     # triangle, mirrored at the end
     for i in range(8):
         for j in range(i, 8):
@@ -206,9 +236,7 @@ def point_energy_planar(y, m, nA, kappa0, ka, kb, order, grad, hess):
     idx = (0, 1, 3, 4)
     dcr = (m[1], -m[0], -y[1], y[0])
     df = (-y[0] * f * f * f, -y[1] * f * f * f, 0.0, 0.0)
-    dk = np.empty(4)
-    for i in range(4):
-        dk[i] = f * dcr[i] + cr * df[i]
+    dk = (f * dcr[0] + cr * df[0], f * dcr[1] + cr * df[1], f * dcr[2] + cr * df[2], f * dcr[3] + cr * df[3])
     for i in range(8):
         grad[i] = 0.0
     for i in range(4):
@@ -220,20 +248,14 @@ def point_energy_planar(y, m, nA, kappa0, ka, kb, order, grad, hess):
     for i in range(8):
         for j in range(8):
             hess[i, j] = 0.0
-    Hk = np.zeros((4, 4))
-    Hk[0, 3] = Hk[3, 0] = f  # ∂²cr/∂y1∂m2 = 1
-    Hk[1, 2] = Hk[2, 1] = -f  # ∂²cr/∂y2∂m1 = −1
+    f3, f5 = f * f * f, f * f * f * f * f
     for i in range(4):
         for j in range(4):
-            Hk[i, j] += dcr[i] * df[j] + df[i] * dcr[j]
-    f5 = f * f * f * f * f
-    Hk[0, 0] += cr * (3.0 * y[0] * y[0] * f5 - f * f * f)
-    Hk[1, 1] += cr * (3.0 * y[1] * y[1] * f5 - f * f * f)
-    Hk[0, 1] += cr * 3.0 * y[0] * y[1] * f5
-    Hk[1, 0] += cr * 3.0 * y[0] * y[1] * f5
-    for i in range(4):
-        for j in range(4):
-            hess[idx[i], idx[j]] = kb * (dk[i] * dk[j] + kap * Hk[i, j])
+            # ∂²κ/∂q_i∂q_j |y| = ∂²cr/∂q_i∂q_j (±1 at y1–m2, y2–m1) f + the products below + cr ∂²f
+            hk = (f if i + j == 3 and i % 3 == 0 else (-f if i + j == 3 else 0.0)) + (dcr[i] * df[j] + df[i] * dcr[j])
+            if i < 2 and j < 2:
+                hk += cr * (3.0 * y[i] * y[i] * f5 - f3) if i == j else cr * 3.0 * y[0] * y[1] * f5
+            hess[idx[i], idx[j]] = kb * (dk[i] * dk[j] + kap * hk)
     for i in range(2):
         for j in range(2):
             hess[i, j] += ka * y[i] * y[j]
@@ -242,7 +264,7 @@ def point_energy_planar(y, m, nA, kappa0, ka, kb, order, grad, hess):
 
 
 @numba.njit(**_fast)
-def hinge_energy(xe, N1, c, EI, order, grad, hess):
+def hinge_energy(xe, N1, c, EI, order, grad, hess, wg, wv, wH):
     """Energy of a straight bending strip [C, A, M] (one quadratic Bézier element) from its legs
     a = x_A − x_C, b = x_M − x_A, fold-safe:
 
@@ -263,6 +285,8 @@ def hinge_energy(xe, N1, c, EI, order, grad, hess):
         the Gauss points (x'_g = N1[g] · xe); c : (ng,) w_g/|A1_g|³; EI : bending stiffness.
     order : 0 energy only, 1 also ``grad``, 2 also ``hess``; grad : (9,), hess : (9, 9) outputs,
         derivatives with respect to (x_C, x_A, x_M).
+    wg : (ng, 5), wv : (36,), wH : (6, 6) work arrays (overwritten; the caller's, so that the kernel's loop
+        over the strips allocates nothing).
     """
     a = xe[1] - xe[0]
     b = xe[2] - xe[1]
@@ -274,59 +298,52 @@ def hinge_energy(xe, N1, c, EI, order, grad, hess):
     e = 1.0 + cs
     # f = |a|²|b|²(1 − cos θ) = |a × b|²/(1 + cos θ), with |a × b| from the cross product (no cancellation
     # at small kinks, where |a||b| − a·b would lose all digits)
-    r = np.empty(3)
-    r[0] = a[1] * b[2] - a[2] * b[1]
-    r[1] = a[2] * b[0] - a[0] * b[2]
-    r[2] = a[0] * b[1] - a[1] * b[0]
-    X = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
+    r0 = a[1] * b[2] - a[2] * b[1]
+    r1 = a[2] * b[0] - a[0] * b[2]
+    r2 = a[0] * b[1] - a[1] * b[0]
+    X = r0 * r0 + r1 * r1 + r2 * r2
     f = X / e
     ng = N1.shape[0]
-    x1 = np.zeros((ng, 3))
-    c2 = np.empty(ng)  # c_g/|x'_g|⁴ and 1/|x'_g|², for the derivatives of h
-    in2 = np.empty(ng)
+    x1 = wg  # columns 0–2: x'_g; 3: c_g/|x'_g|⁴ and 4: 1/|x'_g|², for the derivatives of h
     h = 0.0
     for g in range(ng):
-        for j in range(3):
-            for k in range(3):
-                x1[g, k] += N1[g, j] * xe[j, k]
+        for k in range(3):
+            x1[g, k] = N1[g, 0] * xe[0, k] + N1[g, 1] * xe[1, k] + N1[g, 2] * xe[2, k]
         n2 = x1[g, 0] ** 2 + x1[g, 1] ** 2 + x1[g, 2] ** 2
         h += c[g] / n2
-        c2[g] = c[g] / (n2 * n2)
-        in2[g] = 1.0 / n2
+        x1[g, 3] = c[g] / (n2 * n2)
+        x1[g, 4] = 1.0 / n2
     W = 16.0 * EI * f * h
     if order == 0:
         return W
     # in (a, b): ∇X = 2 (b × r, r × a) (= 2 (|b|² a − d b, |a|² b − d a)); ∇c = (b/pq − c a/p², a/pq − c b/q²)
-    gX = np.empty(6)
-    gc = np.empty(6)
-    gX[0] = 2.0 * (b[1] * r[2] - b[2] * r[1])
-    gX[1] = 2.0 * (b[2] * r[0] - b[0] * r[2])
-    gX[2] = 2.0 * (b[0] * r[1] - b[1] * r[0])
-    gX[3] = 2.0 * (r[1] * a[2] - r[2] * a[1])
-    gX[4] = 2.0 * (r[2] * a[0] - r[0] * a[2])
-    gX[5] = 2.0 * (r[0] * a[1] - r[1] * a[0])
+    gX, gc, gfa, gf, gh = wv[0:6], wv[6:12], wv[12:18], wv[18:27], wv[27:36]
+    gX[0] = 2.0 * (b[1] * r2 - b[2] * r1)
+    gX[1] = 2.0 * (b[2] * r0 - b[0] * r2)
+    gX[2] = 2.0 * (b[0] * r1 - b[1] * r0)
+    gX[3] = 2.0 * (r1 * a[2] - r2 * a[1])
+    gX[4] = 2.0 * (r2 * a[0] - r0 * a[2])
+    gX[5] = 2.0 * (r0 * a[1] - r1 * a[0])
     for i in range(3):
         gc[i] = b[i] / pq - cs * a[i] / (p * p)
         gc[3 + i] = a[i] / pq - cs * b[i] / (q * q)
-    gfa = np.empty(6)  # ∇f = ∇X/e − X ∇c/e²
-    for i in range(6):
+    for i in range(6):  # ∇f = ∇X/e − X ∇c/e²
         gfa[i] = gX[i] / e - X * gc[i] / (e * e)
     L = ((-1.0, 0.0), (1.0, -1.0), (0.0, 1.0))  # ∂(a, b)/∂(x_C, x_A, x_M), per node
-    gf = np.empty(9)
-    gh = np.zeros(9)
     for j in range(3):
         for i in range(3):
             gf[3 * j + i] = L[j][0] * gfa[i] + L[j][1] * gfa[3 + i]
+            gh[3 * j + i] = 0.0
     for g in range(ng):
         for j in range(3):
             for i in range(3):
-                gh[3 * j + i] -= 2.0 * c2[g] * N1[g, j] * x1[g, i]
+                gh[3 * j + i] -= 2.0 * x1[g, 3] * N1[g, j] * x1[g, i]
     for i in range(9):
         grad[i] = 16.0 * EI * (h * gf[i] + f * gh[i])
     if order == 1:
         return W
     # ∇²f = ∇²X/e − (∇X ∇cᵀ + ∇c ∇Xᵀ)/e² + X (2 ∇c ∇cᵀ/e³ − ∇²c/e²)
-    H = np.empty((6, 6))
+    H = wH
     p2, q2 = p * p, q * q
     for i in range(6):
         for k in range(6):
@@ -354,15 +371,15 @@ def hinge_energy(xe, N1, c, EI, order, grad, hess):
                           + L[j][1] * (L[l][0] * H[3 + i, m] + L[l][1] * H[3 + i, 3 + m]))
                     Hh = 0.0  # ∇²h: Σ_g c_g N1_j N1_l (8 x' x'ᵀ/|x'|⁶ − 2 I/|x'|⁴)
                     for g in range(ng):
-                        Hh += c2[g] * N1[g, j] * N1[g, l] * (8.0 * x1[g, i] * x1[g, m] * in2[g]
-                                                             - (2.0 if i == m else 0.0))
+                        Hh += x1[g, 3] * N1[g, j] * N1[g, l] * (8.0 * x1[g, i] * x1[g, m] * x1[g, 4]
+                                                                - (2.0 if i == m else 0.0))
                     hess[3 * j + i, 3 * l + m] = 16.0 * EI * (h * Hf + gf[3 * j + i] * gh[3 * l + m]
                                                               + gh[3 * j + i] * gf[3 * l + m] + f * Hh)
     return W
 
 
 @numba.njit(parallel=True, **_fast)
-def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, hinge, comps, order, Ke, Fe, En):
+def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, hinge, comps, order, Ke, Fe, En, lin, mixed):
     """Residuals, tangents and energies of all elements of one group.
 
     Parameters
@@ -382,6 +399,9 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, hinge, comps, o
     order : 0 energies, 1 + residual Fe, 2 + tangent Ke.
     Ke : (n_el, bs·nen, bs·nen), Fe : (n_el, bs·nen), En : (n_el, 3) outputs (overwritten), nodal DOF
         ordering (node-major: node j, component c at j·bs + c).
+    lin : (n_el, ng, LIN) the Gauss points' linearisations, kept at order ≥ 1 and, with ``mixed``, used for
+        the mixed-integration-point tangent (spatial kernel only; :func:`point_energy`); :data:`NO_LIN`
+        keeps none.
 
     Notes
     -----
@@ -402,6 +422,7 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, hinge, comps, o
         else:
             r0[c], r1[c] = comps[c], 3 + comps[c]
     planar = bs == 2  # components (u_x, u_y): planar kernel in global coordinates
+    keep = lin.shape[0] > 0
     n_chunks = (n_el + 15) // 16  # chunks of ~16 elements share one set of work arrays
     for ch in numba.prange(n_chunks):
         # work arrays, one set per chunk of elements
@@ -421,6 +442,10 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, hinge, comps, o
         gh = np.empty(9)
         Hh = np.empty((9, 9))
         cg = np.empty(ng)
+        wg = np.empty((ng, 5))  # hinge_energy's work arrays
+        wv = np.empty(36)
+        wH = np.empty((6, 6))
+        none = np.empty(0)
         for e in range(ch * n_el // n_chunks, (ch + 1) * n_el // n_chunks):
             for j in range(nen):
                 node = cells[e, j]
@@ -441,7 +466,8 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, hinge, comps, o
             if hinge[e]:  # a straight strip: its fold-safe energy, on the translations only
                 for g in range(ng):
                     cg[g] = wq[e, g] / nA[e, g] ** 3
-                En[e, 1] = hinge_energy(xe, R[e, :, 1], cg, 0.5 * (coef[e, 1] + coef[e, 2]), order, gh, Hh)
+                En[e, 1] = hinge_energy(xe, R[e, :, 1], cg, 0.5 * (coef[e, 1] + coef[e, 2]), order, gh, Hh,
+                                         wg, wv, wH)
                 for j in range(nen):
                     for c in range(bs):
                         if comps[c] == 3:
@@ -490,7 +516,7 @@ def element_kernel(X, U, cells, sign, R, wq, Q, nA, Mr, F, coef, hinge, comps, o
                     Wm, Wb, Wt = point_energy(y, m, psi - F[e, g, 2], psi1 + F[e, g, 3], nA[e, g], Mr[e, g, 0],
                                               Mr[e, g, 1], F[e, g, 0], F[e, g, 1], coef[e, 0] * inA3,
                                               coef[e, 1] * inA3, coef[e, 2] * inA3, coef[e, 3] * inA, order, J,
-                                              gl, Hl)
+                                              gl, Hl, lin[e, g] if keep else none, mixed)
                 En[e, 0] += w * Wm
                 En[e, 1] += w * Wb
                 En[e, 2] += w * Wt

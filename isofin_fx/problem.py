@@ -14,7 +14,7 @@ from petsc4py import PETSc
 
 from . import assembly
 from .couples import complex_jacobian
-from .kernels import centreline_extremes, element_kernel, rebase_frames
+from .kernels import LIN, NO_LIN, centreline_extremes, element_kernel, rebase_frames
 from .model import ROLES, element_groups
 from .scene import EFFECTS, infer_effects, split_effects
 
@@ -102,9 +102,11 @@ class Problem:
         self._hold_rank = self._block_ranks([h.nodes for h in self.holds])
         self._buffers = [dict(Ke=np.zeros((g.cells.shape[0],) + (self.bs * g.cells.shape[1],) * 2),
                               Fe=np.zeros((g.cells.shape[0], self.bs * g.cells.shape[1])),
-                              En=np.zeros((g.cells.shape[0], 3)),
-                              dofs=(g.cells[:, :, None] * self.bs + np.arange(self.bs)).ravel())  # as Fe, node-major
+                              En=np.zeros((g.cells.shape[0], 3)))
                          for g in self.groups]
+        # each Gauss point's linearisation at the last evaluation with a residual (spatial kernel), for the
+        # mixed-integration-point tangent (evaluate(..., mixed=True))
+        self._lin = [np.zeros(g.wq.shape + (LIN,)) if self.dof_set == "spatial" else NO_LIN for g in self.groups]
         # seconds in kernels and assembly (per evaluate), solve_linear (of which ``factor``: constraints +
         # factorisation), and the call counts
         self.timings = dict(kernel=0.0, assembly=0.0, evaluations=0, solve=0.0, solves=0, factor=0.0,
@@ -234,11 +236,13 @@ class Problem:
             raise ValueError(f"state U must have shape (n_nodes, 4) = ({self.n_nodes}, 4), got {np.shape(U)}")
         return np.ascontiguousarray(U, dtype=float)
 
-    def _kernel(self, g, sel, U, order, Ke, Fe, En, coef=None):
-        """Element kernel on the elements ``sel`` (slice or index array) of group ``g`` at state U."""
+    def _kernel(self, g, sel, U, order, Ke, Fe, En, coef=None, lin=NO_LIN, mixed=False):
+        """Element kernel on the elements ``sel`` (slice or index array) of group ``g`` at state U; ``lin``,
+        ``mixed``: the Gauss points' linearisations and whether the tangent is the mixed one
+        (:func:`~isofin_fx.kernels.element_kernel`)."""
         element_kernel(self.scene.model.X, U, g.cells[sel], g.sign[sel], g.R[sel], g.wq[sel], g.Q[sel],
                        g.nA[sel], g.Mr[sel], g.F[sel], g.coef[sel] if coef is None else coef, g.hinge[sel],
-                       self.comps, order, Ke, Fe, En)
+                       self.comps, order, Ke, Fe, En, lin, mixed)
 
     def update_frames(self, U, threshold=0.0, reversal=None):
         """Rebase the frames of all Gauss points (straight strips have none) onto the current directors at
@@ -280,15 +284,22 @@ class Problem:
             for fr in term.frames():
                 fr.rebase(x[fr.nodes], U[fr.nodes, 3])
         self.timings["rebased"] += count
+        for lin in self._lin:  # the linearisations are in the old frames' coordinates
+            lin[..., LIN - 1] = 0.0
         return count
 
-    def evaluate(self, U, lam, order=2):
+    def evaluate(self, U, lam, order=2, mixed=False):
         """Energies, residual and (order 2) tangent at state ``U`` and load factor ``lam``.
+
+        ``mixed``: the tangent is the mixed-integration-point one (spatial kernel only): the Hessian with
+        the stresses of the strains linearised at the last state evaluated with a residual
+        (:func:`~isofin_fx.kernels.point_energy`; Magisano et al. 2017), which tends to the Hessian as the
+        iterates converge.  Energies and residual are the same either way; its inertia is not the Hessian's.
 
         Returns a dict: ``energy`` (internal, by role and term: (len(ROLES), 3) array), ``external``
         (potential of the loads), ``f_int`` (n_dofs,), ``residual`` = f_int − f_ext(λ) + moment terms,
         ``f_abs`` (sum of absolute element contributions: a round-off scale), ``load_norm`` (‖loads at λ‖₂), and, for order 2, the tangent
-        assembled into ``self.A`` (constraints not yet applied).
+        assembled into ``self.A`` (constraints not yet applied); ``mixed``: whether that tangent is the mixed one.
         """
         self._check_open()
         t_start = time.perf_counter()
@@ -307,14 +318,13 @@ class Problem:
             sl = slice(lo, hi)
             Ke, Fe, En = buf["Ke"][sl], buf["Fe"][sl], buf["En"][sl]
             t0 = time.perf_counter()
-            self._kernel(g, sl, U, order, Ke, Fe, En)
+            lin = self._lin[k][sl] if len(self._lin[k]) else NO_LIN
+            self._kernel(g, sl, U, order, Ke, Fe, En, lin=lin, mixed=mixed)
             t_kernel += time.perf_counter() - t0
             for term in range(3):
                 energy[:, term] += np.bincount(g.role[sl], En[:, term], len(ROLES))
             if order >= 1:
-                idx = buf["dofs"][lo * Fe.shape[1]:hi * Fe.shape[1]]
-                f_int += np.bincount(idx, Fe.ravel(), self.n_dofs)
-                f_abs += np.bincount(idx, np.abs(Fe).ravel(), self.n_dofs)
+                assembly.add_element_forces(f_int, f_abs, g.cells[sl], Fe)
             if order >= 2 and self._csr:
                 assembly.add_element_matrices_csr(self._csr, k, Ke)
             elif order >= 2:
@@ -325,7 +335,7 @@ class Problem:
             if order >= 1:
                 f_int = self.comm.allreduce(f_int)
                 f_abs = self.comm.allreduce(f_abs)
-        out = dict(energy=energy)
+        out = dict(energy=energy, mixed=bool(mixed and order >= 2 and self.dof_set == "spatial"))
         ext = -lam * (self.f_ext @ self.dofs(U))
         if order >= 1:
             loads = self.f_ext + f_couples  # per unit λ, at U

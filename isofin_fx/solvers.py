@@ -62,6 +62,14 @@ class NewtonOptions:
     follows the deformation and both go (a rotation in n steps stores n² times one step's, ∝ n⁻⁴).  The
     price: answers depend on the load path at the level of the discretisation error.  ``None`` keeps the
     reference frames (path independent).
+
+    ``mixed`` (:meth:`for_networks`: True): the free Newton steps of :func:`minimise` far from convergence
+    take the mixed-integration-point tangent (Magisano, Leonetti & Garcea 2017: the Hessian with the
+    stresses of the strains linearised at the previous iterate; :meth:`Problem.evaluate`).  A slender
+    fibre's Newton step rotates it along its tangent and so stretches it to second order; the exact
+    Hessian then carries that spurious stress in its geometric part, the mixed one does not.  Where the
+    mixed tangent shows a negative pivot, and wherever a state might be accepted, the exact Hessian is
+    evaluated and factorised instead, so every inertia the minimiser acts on or certifies is the Hessian's.
     """
 
     rtol: float = 1e-10
@@ -76,6 +84,7 @@ class NewtonOptions:
     predictor: bool = True
     rebase: float = 1.0
     stable: bool = True
+    mixed: bool = False
 
     def __post_init__(self):
         if self.criterion not in ("tight", "paper", "energy"):
@@ -90,8 +99,9 @@ class NewtonOptions:
                 raise ValueError(f"{name} must be an integer >= {0 if name == 'max_cuts' else 1}, got {v!r}")
         if not self.growth >= 1:
             raise ValueError(f"growth must be >= 1, got {self.growth}")
-        if not isinstance(self.stable, bool):
-            raise ValueError(f"stable must be True or False, got {self.stable!r}")
+        for name in ("stable", "mixed"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.rebase is not None and not (-1 < self.rebase <= 1):
             raise ValueError(f"rebase must be None or a cosine in (-1, 1], got {self.rebase}")
 
@@ -100,8 +110,8 @@ class NewtonOptions:
         """Settings for fibre networks: the energy criterion (at its verification strictness: etol = 1e-14,
         two noise hits), up to 1000 iterations per step while Π keeps falling (a snap-through of a part of
         the network is followed downhill within the step: cutting the increment would discard that descent
-        and meet the same snap again), 10 cut-backs."""
-        return cls(**{**dict(criterion="energy", max_iter=1000, max_cuts=10), **kw})
+        and meet the same snap again), 10 cut-backs, the mixed-integration-point tangent."""
+        return cls(**{**dict(criterion="energy", max_iter=1000, max_cuts=10, mixed=True), **kw})
 
 
 @dataclass
@@ -111,7 +121,9 @@ class StepResult:
     and ``timings``: seconds in ``kernel_assembly``, ``solve``, ``noise``; ``criterion``: the test that ended
     the step; ``factorisations``, ``line_search`` (backtracks), ``negative_pivots`` (of the Hessian's
     LDLᵀ factorisation at the accepted state: 0, a stable equilibrium, by construction),
-    ``negative_pivots_max`` (the most met on the step's iterates), ``shifted`` (iterations whose step needed an inertia correction); from :func:`solve`
+    ``negative_pivots_max`` (the most met on the step's iterates), ``shifted`` (iterations whose step needed an inertia correction),
+    ``mixed`` (evaluations with the mixed-integration-point tangent), ``mixed_redone`` (states evaluated
+    again with the Hessian: a mixed tangent with a negative pivot, or a state that could end the step); from :func:`solve`
     also ``released`` (energy the step released: the work of the prescribed displacements and loads,
     trapezoidal, minus the change of stored energy — O(Δλ³) on a smooth stable path, the energy of the jump
     at a snap-through), ``snap`` (1 where the step lost stability on the way: negative pivots met and energy
@@ -188,6 +200,21 @@ def _balanced(problem, out):
     return net <= _BALANCE * float(np.abs(out["f_int"][problem.fixed]).sum())
 
 
+def _accepts(problem, out, rn, noise, low, p, e0, opt, it, first_e):
+    """Whether the iterate could end the step (a criterion of ``opt`` met, stability aside), with the
+    step p of the tangent held: then that tangent must be the Hessian."""
+    if p is None:
+        return False
+    if opt.criterion != "energy":
+        return True  # (its criteria need the update; the mixed tangent is for networks)
+    if rn <= opt.rtol * max(np.linalg.norm(out["f_int"]), out["load_norm"]):
+        return True
+    if rn <= opt.noise_factor * noise and it >= 1 and low + 1 >= opt.noise_hits:
+        return True
+    return e0 is not None and abs(float(p @ out["residual"])) <= opt.etol * e0 and it > first_e
+
+
+_MIXED_TAIL = 1e-7  # a step's free Newton trials take the mixed tangent while |gᵀp| > this × the first |gᵀp|
 _DELTA_0 = 1e-10    # first inertia-correction shift δ (× each DOF's stiffness, Problem.shift_scale)
 _DELTA_MAX = 1e6    # a shift beyond this means no descent is possible
 
@@ -284,19 +311,37 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
     U_prev = U0 if U_prev is None else U_prev
     hist = [] if history is None else history
     t = dict(kernel_assembly=0.0, solve=0.0, noise=0.0, factorisations=0, line_search=0, negative_pivots=0,
-             negative_pivots_max=0, shifted=0)
+             negative_pivots_max=0, shifted=0, mixed=0, mixed_redone=0)
     energy = opt.criterion == "energy"
     # when imposing the prescribed values moved the start (the grips' jump at the first step of a run), the
     # first update's energy is the jump's, not the step's: the energy criterion is relative to the second's
     jump = float(np.abs(problem.dofs(U) - problem.dofs(np.asarray(U0, dtype=float))).max(initial=0.0))
     first_e = 1 if jump > 1e-12 * problem.length_scale else 0
     e0, low, memory, du = None, 0, 0.0, None  # du: the last update, if a full Newton step
+    dec0 = None  # the first Newton decrement |gᵀp| of the step (the mixed tangent's switch)
 
-    def evaluate(V, order=2):
+    def evaluate(V, order=2, mixed=False):
         t0 = time.perf_counter()
-        o = problem.evaluate(V, lam, order=order)
+        o = problem.evaluate(V, lam, order=order, mixed=mixed)
         t["kernel_assembly"] += time.perf_counter() - t0
+        t["mixed"] += o["mixed"]
         return o
+
+    def newton_step(U, out, back):
+        """The (corrected) Newton step at U; where the tangent held is the mixed one and shows a negative
+        pivot, or ``exact``, the Hessian's (evaluated again, same energy and residual).  Returns (out, p,
+        δ, negative pivots)."""
+        for again in (False, True):
+            if again:
+                out = evaluate(U)
+                t["mixed_redone"] += 1
+            t0 = time.perf_counter()
+            p, delta, neg0, nf = _corrected_step(problem, -out["residual"], memory, opt.stable, give_up=back)
+            t["solve"] += time.perf_counter() - t0
+            t["factorisations"] += nf
+            if not (out["mixed"] and neg0 != 0):
+                return out, p, delta, neg0
+        return out, p, delta, neg0
 
     def done(U, out, it, how):
         if U is not ref.U:  # (a reference state was checked when it became one)
@@ -333,10 +378,11 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
         # away from the reference (no sufficient decrease yet), an indefinite Hessian sends the iteration back
         # to the reference at once: the inertia correction's step here would not be taken
         back = opt.stable and ref.U is not U
-        t0 = time.perf_counter()
-        p, delta, neg0, nf = _corrected_step(problem, -g, memory, opt.stable, give_up=back)
-        t["solve"] += time.perf_counter() - t0
-        t["factorisations"] += nf
+        out, p, delta, neg0 = newton_step(U, out, back)
+        if out["mixed"] and _accepts(problem, out, rn, noise, low, p, e0, opt, it, first_e):
+            out = evaluate(U)  # a state that may be accepted is certified by the Hessian's own inertia
+            t["mixed_redone"] += 1
+            out, p, delta, neg0 = newton_step(U, out, back)
         memory = delta if delta > 0 else memory
         t["negative_pivots"], t["negative_pivots_max"] = neg0, max(t["negative_pivots_max"], neg0)
         if p is None:  # back to the reference, a line-search step along its Newton step
@@ -387,8 +433,9 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
             ref.p, ref.slope = p, slope
         if stable and delta == 0:  # a free Newton step; Π is checked against the reference's only
             trial = problem.nodal(problem.dofs(U) + p, U)
+            dec0 = -slope if dec0 is None else dec0
             try:
-                o = evaluate(trial, order=1 if tiny else 2)
+                o = evaluate(trial, order=1 if tiny else 2, mixed=opt.mixed and -slope > _MIXED_TAIL * dec0)
                 E = _total(o)
             except FloatingPointError:
                 o, E = None, math.inf

@@ -4,7 +4,7 @@ import pytest
 
 from isofin_fx import curves
 from isofin_fx.benchmarks import straight_patch, undulated_curve
-from isofin_fx.kernels import hinge_energy, point_energy
+from isofin_fx.kernels import LIN, hinge_energy, point_energy
 from isofin_fx.model import ROLES, Material, Model, circular_section, patch_triad, smallest_rotation
 from isofin_fx.problem import Problem
 from isofin_fx.scene import Scene
@@ -36,7 +36,7 @@ def test_point_energy_matches_literal_formulation(trial):
     M = Q @ A11
     J, g, H = np.empty((12, 13)), np.zeros(8), np.zeros((8, 8))
     mine = point_energy(Q @ a1, Q @ a11, psi, psi1, nA, M[1], M[2], M[1] / nA, M[2] / nA, k[0] / nA**3,
-                        k[1] / nA**3, k[2] / nA**3, k[3] / nA, 0, J, g, H)
+                        k[1] / nA**3, k[2] / nA**3, k[3] / nA, 0, J, g, H, np.zeros(0), False)
     ref = energy_density(A1, A11, a1, a11, psi, psi1, T0, *k)
     np.testing.assert_allclose(mine, ref, rtol=1e-12, atol=1e-14 * max(ref))
 
@@ -54,7 +54,7 @@ def test_point_gradient_hessian_central_differences(antipodal):
     J, g, H = np.empty((12, 13)), np.zeros(8), np.zeros((8, 8))
 
     def W(v, order=0):
-        return sum(point_energy(v[:3], v[3:6], v[6], v[7], *p, order, J, g, H))
+        return sum(point_energy(v[:3], v[3:6], v[6], v[7], *p, order, J, g, H, np.zeros(0), False))
 
     _assert_central_differences(W, z, g, H, 1e-6)
 
@@ -98,7 +98,8 @@ def test_hinge_closed_form_and_central_differences(kink):
         g, H = np.zeros(9), np.zeros((9, 9))
 
         def W(v, order=0):
-            return hinge_energy(v.reshape(3, 3), N1, cg, EI, order, g, H)
+            return hinge_energy(v.reshape(3, 3), N1, cg, EI, order, g, H, np.empty((3, 5)), np.empty(36),
+                                np.empty((6, 6)))
 
         x1 = N1 @ z.reshape(3, 3)
         x2 = 2 * (b - a)
@@ -276,3 +277,31 @@ def test_rigid_motion_stores_no_energy():
     out = pb.evaluate(U, 0, 1)
     assert out["energy"].sum() <= 1e-12 * ref["energy"].sum()
     assert np.abs(out["f_int"]).max() <= 1e-12 * np.abs(ref["f_int"]).max() * 1e3
+
+
+def test_mixed_tangent_of_the_membrane_term_uses_the_strain_linearised_at_the_stored_point():
+    """The mixed-integration-point tangent (Magisano et al. 2017) of W = ½ EA ε², ε = ½(|y|² − |A1|²): with
+    the linearisation kept at y0, the Hessian at y1 is EA (y1 y1ᵀ + ε_lin I) with ε_lin = ε(y0) + y0·(y1 − y0)
+    (exact: EA (y1 y1ᵀ + ε(y1) I)); energy and gradient are the exact ones; the point's linearisation is
+    then y1's, so at the same point again the tangent is the Hessian."""
+    nA, ka = 1.3, 7.0
+    y0, y1, m = np.array([1.2, 0.1, -0.2]), np.array([1.5, -0.3, 0.4]), np.zeros(3)
+    J, lin = np.empty((12, 13)), np.zeros(LIN)
+    args = (0.0, 0.0, nA, 0.0, 0.0, 0.0, 0.0, ka, 0.0, 0.0, 0.0)
+
+    def at(y, order, mixed, keep=True):
+        g, H = np.zeros(8), np.zeros((8, 8))
+        W = point_energy(y, m, *args, order, J, g, H, lin if keep else np.zeros(0), mixed)
+        return sum(W), g, H
+
+    at(y0, 1, False)  # keeps y0's linearisation
+    W, g, H = at(y1, 2, True)
+    We, ge, He = at(y1, 2, False, keep=False)
+    eps = lambda y: 0.5 * (y @ y - nA**2)
+    lin_eps = eps(y0) + y0 @ (y1 - y0)
+    assert W == We and np.array_equal(g, ge)
+    assert np.allclose(H[:3, :3], ka * (np.outer(y1, y1) + lin_eps * np.eye(3)), rtol=1e-14, atol=1e-14)
+    assert np.allclose(He[:3, :3], ka * (np.outer(y1, y1) + eps(y1) * np.eye(3)), rtol=1e-14, atol=1e-14)
+    assert not np.allclose(H, He)
+    _, _, H2 = at(y1, 2, True)  # the linearisation is y1's now
+    assert np.allclose(H2, He, rtol=1e-14, atol=1e-14)

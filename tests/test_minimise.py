@@ -262,3 +262,25 @@ def test_a_step_that_would_collapse_an_element_is_cut_back_and_the_run_stops_bef
     for r in steps:
         assert pb.min_stretch(r.U)[0] == pytest.approx(1 - 0.995 * r.lam, rel=1e-12)
         assert pb.min_stretch(r.U)[0] >= 0.01
+
+
+def test_the_mixed_tangent_reaches_the_same_stable_states_certified_by_the_hessian():
+    """Network steps with the mixed-integration-point tangent (for_networks' default) and with the exact
+    Hessian throughout: the same converged states (σ to 1e-7 relative: both meet the energy criterion), the
+    mixed tangent used on the way, and every accepted state's own Hessian — evaluated and factorised here
+    again — without a negative pivot."""
+    from isofin_fx.boxload import run_box_test
+    from isofin_fx.junctions import build_model
+    from isofin_fx.network import voronoi_network
+
+    nm = build_model(voronoi_network(15, 2), radius=1e-3, degree=3, h=0.05)
+    runs = {mixed: run_box_test(nm, "BIAX", 0.06, 6, options=NewtonOptions.for_networks(mixed=mixed),
+                                progress=False, xdmf=False) for mixed in (True, False)}
+    for name in ("sigma_x1_x_over_E", "sigma_y1_y_over_E"):
+        assert np.allclose(runs[True].column(name)[1:], runs[False].column(name)[1:], rtol=1e-7)
+    assert sum(r.timings["mixed"] for r in runs[True].results[1:]) > 0
+    assert sum(r.timings["mixed"] for r in runs[False].results[1:]) == 0
+    P = runs[True].problem
+    res = runs[True].results[-1]
+    P.evaluate(res.U, res.lam, order=2)
+    assert P.factorise() == (0, 0)

@@ -23,7 +23,8 @@ def _kernel_energy(Q, F, nA, M, a1, a11, psi, psi1):
     and strain-free curvatures M = (A2·A11, A3·A11)."""
     J, g, H = np.empty((12, 13)), np.zeros(8), np.zeros((8, 8))
     return np.array(point_energy(Q @ a1, Q @ a11, psi - F[2], psi1 + F[3], nA, M[0], M[1], F[0], F[1],
-                                 K[0] / nA**3, K[1] / nA**3, K[2] / nA**3, K[3] / nA, 0, J, g, H))
+                                 K[0] / nA**3, K[1] / nA**3, K[2] / nA**3, K[3] / nA, 0, J, g, H,
+                                 np.zeros(0), False))
 
 
 def _rebase(Q, F, a1, a11, psi, psi1, threshold):

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from isofin_fx import benchmarks as B
-from isofin_fx.kernels import centreline_extremes, element_kernel, point_energy, rebase_frames
+from isofin_fx.kernels import NO_LIN, centreline_extremes, element_kernel, point_energy, rebase_frames
 from isofin_fx.problem import Problem
 
 
@@ -40,7 +40,8 @@ def _point_loop(y, m, psi, nA, Mr, wq, coef, out):
     for i in range(y.shape[0]):
         a = 1.0 / nA[i]
         W = point_energy(y[i], m[i], psi[i, 0], psi[i, 1], nA[i], Mr[i, 0], Mr[i, 1], Mr[i, 0] * a, Mr[i, 1] * a,
-                         coef[0] * a**3, coef[1] * a**3, coef[2] * a**3, coef[3] * a, 2, J, grad, hess)
+                         coef[0] * a**3, coef[1] * a**3, coef[2] * a**3, coef[3] * a, 2, J, grad, hess,
+                         np.zeros(0), False)
         out[0] += wq[i] * (W[0] + W[1] + W[2])
         out[1] += hess[7, 7]
 
@@ -87,7 +88,7 @@ def test_point_kernel_throughput(benchmark, fibre_group, one_thread):
     # the loop integrates the same energy as the element kernel (1e-12: summation order only)
     En = np.zeros((g.cells.shape[0], 3))
     element_kernel(m.X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.F, g.coef, g.hinge, np.arange(4), 0,
-                   np.zeros((1, 1, 1)), np.zeros((1, 1)), En)
+                   np.zeros((1, 1, 1)), np.zeros((1, 1)), En, NO_LIN, False)
     assert out[0] == pytest.approx(En.sum(), rel=1e-12)
     # ∂²W/∂ψ'² = G Ip/|A1| at every point
     assert out[1] == pytest.approx(np.sum(g.coef[:, 3:4] / g.nA), rel=1e-12)
@@ -103,7 +104,8 @@ def test_kernel_throughput(benchmark, fibre_group, one_thread, order):
     comps = np.arange(4)
 
     def run():
-        element_kernel(m.X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.F, g.coef, g.hinge, comps, order, Ke, Fe, En)
+        element_kernel(m.X, U, g.cells, g.sign, g.R, g.wq, g.Q, g.nA, g.Mr, g.F, g.coef, g.hinge, comps, order, Ke, Fe, En,
+                       NO_LIN, False)
 
     run()
     benchmark(run)
@@ -123,7 +125,7 @@ def test_rebase_throughput(benchmark, fibre_group, one_thread):
 
     def energy(Q, F):
         element_kernel(m.X, U, g.cells, g.sign, g.R, g.wq, Q, g.nA, g.Mr, F, g.coef, g.hinge, comps, 0,
-                       np.zeros((1, 1, 1)), Fe, En)
+                       np.zeros((1, 1, 1)), Fe, En, NO_LIN, False)
         return En.sum(axis=0)
 
     before = energy(Q0, F0)
