@@ -63,7 +63,7 @@ class NewtonOptions:
     price: answers depend on the load path at the level of the discretisation error.  ``None`` keeps the
     reference frames (path independent).
 
-    ``mixed`` (:meth:`for_networks`: True): the free Newton steps of :func:`minimise` far from convergence
+    ``mixed`` (:meth:`for_networks`: True; with the energy criterion only): the free Newton steps of :func:`minimise` far from convergence
     take the mixed-integration-point tangent (Magisano, Leonetti & Garcea 2017: the Hessian with the
     stresses of the strains linearised at the previous iterate; :meth:`Problem.evaluate`).  A slender
     fibre's Newton step rotates it along its tangent and so stretches it to second order; the exact
@@ -102,6 +102,9 @@ class NewtonOptions:
         for name in ("stable", "mixed"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        if self.mixed and self.criterion != "energy":
+            raise ValueError(f"mixed (the mixed-integration-point tangent) works with the energy criterion only "
+                             f"(its tests of a state to accept); got criterion {self.criterion!r}")
         if self.rebase is not None and not (-1 < self.rebase <= 1):
             raise ValueError(f"rebase must be None or a cosine in (-1, 1], got {self.rebase}")
 
@@ -200,13 +203,11 @@ def _balanced(problem, out):
     return net <= _BALANCE * float(np.abs(out["f_int"][problem.fixed]).sum())
 
 
-def _accepts(problem, out, rn, noise, low, p, e0, opt, it, first_e):
-    """Whether the iterate could end the step (a criterion of ``opt`` met, stability aside), with the
-    step p of the tangent held: then that tangent must be the Hessian."""
+def _accepts(out, rn, noise, low, p, e0, opt, it, first_e):
+    """Whether the iterate could end the step (one of the energy criterion's tests met, stability aside), with
+    the step p of the tangent held: then that tangent must be the Hessian."""
     if p is None:
         return False
-    if opt.criterion != "energy":
-        return True  # (its criteria need the update; the mixed tangent is for networks)
     if rn <= opt.rtol * max(np.linalg.norm(out["f_int"]), out["load_norm"]):
         return True
     if rn <= opt.noise_factor * noise and it >= 1 and low + 1 >= opt.noise_hits:
@@ -379,7 +380,7 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
         # to the reference at once: the inertia correction's step here would not be taken
         back = opt.stable and ref.U is not U
         out, p, delta, neg0 = newton_step(U, out, back)
-        if out["mixed"] and _accepts(problem, out, rn, noise, low, p, e0, opt, it, first_e):
+        if out["mixed"] and _accepts(out, rn, noise, low, p, e0, opt, it, first_e):
             out = evaluate(U)  # a state that may be accepted is certified by the Hessian's own inertia
             t["mixed_redone"] += 1
             out, p, delta, neg0 = newton_step(U, out, back)

@@ -102,6 +102,8 @@ CASES = {
     "Newton max_iter < 1": (lambda: NewtonOptions(max_iter=0), "max_iter must be an integer >= 1"),
     "Newton growth < 1": (lambda: NewtonOptions(growth=0.5), "growth must be >= 1"),
     "Newton stable not a bool": (lambda: NewtonOptions(stable="yes"), "stable must be True or False"),
+    "Newton mixed tangent without the energy criterion": (lambda: NewtonOptions(mixed=True),
+                                                          "mixed .* works with the energy criterion only"),
     "arc length ds <= 0": (lambda: arc_length(_clamped(), ds=0.0, n_steps=5), "ds > 0"),
     "checkpoint state shape": (lambda: io.Checkpoint(_tmpdir()).write(0, 0.0, np.zeros((3, 3))), r"\(n_nodes, 4\)"),
 }
