@@ -63,13 +63,14 @@ class NewtonOptions:
     price: answers depend on the load path at the level of the discretisation error.  ``None`` keeps the
     reference frames (path independent).
 
-    ``mixed`` (:meth:`for_networks`: True; with the energy criterion only): the free Newton steps of :func:`minimise` far from convergence
-    take the mixed-integration-point tangent (Magisano, Leonetti & Garcea 2017: the Hessian with the
-    stresses of the strains linearised at the previous iterate; :meth:`Problem.evaluate`).  A slender
-    fibre's Newton step rotates it along its tangent and so stretches it to second order; the exact
-    Hessian then carries that spurious stress in its geometric part, the mixed one does not.  Where the
-    mixed tangent shows a negative pivot, and wherever a state might be accepted, the exact Hessian is
-    evaluated and factorised instead, so every inertia the minimiser acts on or certifies is the Hessian's.
+    ``mixed`` (:meth:`for_networks`: True; with the energy criterion only): the free Newton steps of
+    :func:`minimise` far from convergence take the mixed-integration-point tangent (Magisano, Leonetti &
+    Garcea 2017: the Hessian with the stresses of the strains linearised at the previous iterate;
+    :meth:`Problem.evaluate`).  A Newton step that rotates a slender fibre (or a floppy cluster of them)
+    along its tangent stretches it to second order; the exact Hessian then carries that spurious stress in
+    its geometric part, the mixed one does not.  Where the mixed tangent shows a negative pivot, and
+    wherever a state might be accepted, the exact Hessian is evaluated and factorised instead, so every
+    inertia the minimiser acts on or certifies is the Hessian's.
     """
 
     rtol: float = 1e-10
@@ -124,10 +125,10 @@ class StepResult:
     and ``timings``: seconds in ``kernel_assembly``, ``solve``, ``noise``; ``criterion``: the test that ended
     the step; ``factorisations``, ``line_search`` (backtracks), ``negative_pivots`` (of the Hessian's
     LDLᵀ factorisation at the accepted state: 0, a stable equilibrium, by construction),
-    ``negative_pivots_max`` (the most met on the step's iterates), ``shifted`` (iterations whose step needed an inertia correction),
-    ``mixed`` (evaluations with the mixed-integration-point tangent), ``mixed_redone`` (states evaluated
-    again with the Hessian: a mixed tangent with a negative pivot, or a state that could end the step); from :func:`solve`
-    also ``released`` (energy the step released: the work of the prescribed displacements and loads,
+    ``negative_pivots_max`` (the most met on the step's iterates), ``shifted`` (iterations whose step needed an
+    inertia correction), ``mixed`` (evaluations with the mixed-integration-point tangent), ``mixed_redone``
+    (states evaluated again with the Hessian: a mixed tangent with a negative pivot, or a state that could
+    end the step); from :func:`solve` also ``released`` (energy the step released: the work of the prescribed displacements and loads,
     trapezoidal, minus the change of stored energy — O(Δλ³) on a smooth stable path, the energy of the jump
     at a snap-through), ``snap`` (1 where the step lost stability on the way: negative pivots met and energy
     released beyond 1e-8 of the stored energy), ``tangent_reversal``: Problem.tangent_reversal before the
@@ -302,6 +303,11 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
     once where their Hessian turns indefinite, before any inertia correction there).  After a line-search
     step (sufficient decrease from the reference) the watchdog starts again from the point it reached.
 
+    With ``opt.mixed`` the free Newton steps above the quadratic tail (|gᵀp| above _MIXED_TAIL of the step's
+    first) take the mixed-integration-point tangent (:meth:`Problem.evaluate`); where it shows a negative
+    pivot, and at a state that could end the step, the state is evaluated and factorised again with the
+    Hessian, whose inertia alone is acted on and certifies.
+
     Returns (U, out, iterations, residual norms, timings) — ``timings["criterion"]`` names the test that
     ended the iterations — or raises FloatingPointError (no descent left: no step lowers Π beyond its
     round-off, or its lowest value over the iterates has not fallen in _PROGRESS iterations; a reference
@@ -329,20 +335,18 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
         return o
 
     def newton_step(U, out, back):
-        """The (corrected) Newton step at U; where the tangent held is the mixed one and shows a negative
-        pivot, or ``exact``, the Hessian's (evaluated again, same energy and residual).  Returns (out, p,
-        δ, negative pivots)."""
-        for again in (False, True):
-            if again:
-                out = evaluate(U)
-                t["mixed_redone"] += 1
+        """The (corrected) Newton step at U with the tangent held; where that is the mixed one and shows a
+        negative pivot, the Hessian's instead (U evaluated again: the same energy and residual).  Returns
+        (out, p, δ, negative pivots)."""
+        while True:
             t0 = time.perf_counter()
             p, delta, neg0, nf = _corrected_step(problem, -out["residual"], memory, opt.stable, give_up=back)
             t["solve"] += time.perf_counter() - t0
             t["factorisations"] += nf
             if not (out["mixed"] and neg0 != 0):
                 return out, p, delta, neg0
-        return out, p, delta, neg0
+            out = evaluate(U)
+            t["mixed_redone"] += 1
 
     def done(U, out, it, how):
         if U is not ref.U:  # (a reference state was checked when it became one)
