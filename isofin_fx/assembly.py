@@ -424,9 +424,19 @@ def add_element_vectors(b: PETSc.Vec, cells_local, Fe) -> None:
 def add_element_forces(f, f_abs, cells, Fe) -> None:
     """Add element vectors Fe (n_el, bs·nen, node-major) into the arrays f and f_abs (n_nodes·bs,) of the
     nodes ``cells`` (n_el, nen): f += Fe and f_abs += |Fe| (the round-off scale of the sum), summed in
-    element order."""
+    element order.  ValueError for inconsistent shapes (numba does not check the indices)."""
     cells = np.asarray(cells)
-    _scatter_add(f, f_abs, cells, Fe, Fe.shape[1] // cells.shape[1])
+    if cells.ndim != 2 or np.ndim(Fe) != 2 or Fe.shape[0] != cells.shape[0] or Fe.shape[1] % cells.shape[1]:
+        raise ValueError(f"Fe: expected shape (n_el, bs·nen) for cells of shape (n_el, nen), got Fe "
+                         f"{np.shape(Fe)} and cells {cells.shape}")
+    bs = Fe.shape[1] // cells.shape[1]
+    if np.shape(f) != np.shape(f_abs) or np.ndim(f) != 1:
+        raise ValueError(f"f and f_abs: expected two 1-D arrays of equal length, got shapes {np.shape(f)} and "
+                         f"{np.shape(f_abs)}")
+    if cells.size and (cells.min() < 0 or (cells.max() + 1) * bs > len(f)):
+        raise ValueError(f"cells: node indices must lie in [0, {len(f) // bs}) for arrays of {len(f)} values "
+                         f"({bs} per node), got [{cells.min()}, {cells.max()}]")
+    _scatter_add(f, f_abs, cells, Fe, bs)
 
 
 def finish_vector(b: PETSc.Vec) -> None:

@@ -204,16 +204,17 @@ def _balanced(problem, out):
     return net <= _BALANCE * float(np.abs(out["f_int"][problem.fixed]).sum())
 
 
-def _accepts(out, rn, noise, low, p, e0, opt, it, first_e):
-    """Whether the iterate could end the step (one of the energy criterion's tests met, stability aside), with
-    the step p of the tangent held: then that tangent must be the Hessian."""
-    if p is None:
-        return False
-    if rn <= opt.rtol * max(np.linalg.norm(out["f_int"]), out["load_norm"]):
-        return True
-    if rn <= opt.noise_factor * noise and it >= 1 and low + 1 >= opt.noise_hits:
-        return True
-    return e0 is not None and abs(float(p @ out["residual"])) <= opt.etol * e0 and it > first_e
+def _energy_tests(problem, out, rn, noise, p, e0, opt, it, first_e):
+    """The energy criterion's tests at an iterate with residual norm ``rn`` and step p: (residual small
+    against ‖f_int‖, residual at the noise floor, |gᵀp|, |gᵀp| tiny against the step's first e0); the noise
+    floor and the tiny update count only while the residual carries no net force (:func:`_balanced`)."""
+    small = rn <= opt.rtol * max(np.linalg.norm(out["f_int"]), out["load_norm"])
+    e = abs(float(p @ out["residual"]))
+    hit = rn <= opt.noise_factor * noise and it >= 1
+    tiny = e0 is not None and e <= opt.etol * e0 and it > first_e
+    if (hit or tiny) and not _balanced(problem, out):  # a net force on the free DOFs is no round-off noise
+        hit = tiny = False
+    return small, hit, e, tiny
 
 
 _MIXED_TAIL = 1e-7  # a step's free Newton trials take the mixed tangent while |gᵀp| > this × the first |gᵀp|
@@ -384,10 +385,12 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
         # to the reference at once: the inertia correction's step here would not be taken
         back = opt.stable and ref.U is not U
         out, p, delta, neg0 = newton_step(U, out, back)
-        if out["mixed"] and _accepts(out, rn, noise, low, p, e0, opt, it, first_e):
-            out = evaluate(U)  # a state that may be accepted is certified by the Hessian's own inertia
-            t["mixed_redone"] += 1
-            out, p, delta, neg0 = newton_step(U, out, back)
+        if out["mixed"] and p is not None:  # (mixed: the energy criterion)
+            small, hit, _, tiny = _energy_tests(problem, out, rn, noise, p, e0, opt, it, first_e)
+            if small or tiny or (hit and low + 1 >= opt.noise_hits):  # a state that may be accepted is
+                out = evaluate(U)  # certified by the Hessian's own inertia
+                t["mixed_redone"] += 1
+                out, p, delta, neg0 = newton_step(U, out, back)
         memory = delta if delta > 0 else memory
         t["negative_pivots"], t["negative_pivots_max"] = neg0, max(t["negative_pivots_max"], neg0)
         if p is None:  # back to the reference, a line-search step along its Newton step
@@ -397,14 +400,10 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
         t["shifted"] += delta > 0
         stable = neg0 == 0 or not opt.stable
         if energy:
-            small = rn <= opt.rtol * max(np.linalg.norm(out["f_int"]), out["load_norm"])
-            low = low + 1 if (rn <= opt.noise_factor * noise and it >= 1) else 0
-            e = abs(float(p @ g))
+            small, hit, e, tiny = _energy_tests(problem, out, rn, noise, p, e0, opt, it, first_e)
+            low = low + 1 if hit else 0
             if e0 is None and it >= first_e:
                 e0 = e
-            tiny = e0 is not None and e <= opt.etol * e0 and it > first_e
-            if not _balanced(problem, out):  # a net force on the free DOFs is no round-off noise
-                low, tiny = 0, False
             if stable and (small or low >= opt.noise_hits):
                 return done(U, out, it, "residual" if small else "noise")
             stationary = small or low >= opt.noise_hits or tiny

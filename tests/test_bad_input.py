@@ -10,6 +10,7 @@ import pytest
 
 from isofin_fx import benchmarks as B
 from isofin_fx import boxload, curves, io, network, report
+from isofin_fx.assembly import add_element_forces
 from isofin_fx.model import Material, Model, Section, circular_section
 from isofin_fx.problem import Problem
 from isofin_fx.scene import Scene
@@ -59,6 +60,10 @@ CASES = {
     "frames rebased at an inf state": (lambda: Problem(Scene(_beam()[0], effects="spatial")).update_frames(
         np.full((_beam()[0].n_nodes, 4), np.inf), 1.0), "NaN or inf"),
     "no Newton steps": (lambda: solve(Problem(Scene(_beam()[0])), n_steps=0), "n_steps"),
+    "element forces of the wrong shape": (lambda: add_element_forces(np.zeros(8), np.zeros(8), np.array([[0, 1]]),
+                                                                     np.zeros((2, 8))), "Fe: expected shape"),
+    "element forces on nodes beyond the arrays": (lambda: add_element_forces(
+        np.zeros(8), np.zeros(8), np.array([[1, 2]]), np.zeros((1, 8))), r"node indices must lie in \[0, 2\)"),
     "unknown criterion": (lambda: NewtonOptions(criterion="loose"), "criterion"),
     "empty network": (lambda: network.FibreNetwork(np.zeros((0, 3)), np.zeros((0, 2), int)), "fibre|empty"),
     "zero-length fibre": (lambda: network.FibreNetwork(np.array([[0.1, 0.1, 0.1], [0.1, 0.1, 0.1]]),
