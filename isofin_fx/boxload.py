@@ -360,6 +360,13 @@ def face_forces(bl, problem, f_int):
 
 
 def step_columns(bl):
+    """The CSV columns of a box test on ``bl``: step, λ, strain; the faces' forces and nominal stresses (σ/E,
+    also without the bridging fibres); the face balance; the fibres' energies and fractions; per step the
+    solver's record: iterations, last residual, seconds (kernels + assembly, solves), the criterion that
+    ended it, factorisations, negative pivots (at the accepted state, the most on the way), shifted
+    iterations (inertia correction), mixed-tangent evaluations and their re-evaluations with the Hessian,
+    snap-through and the energy it released, the failed tries before it; the geometry checks (tangent
+    reversal, strip kink, smallest stretch, each with its patch)."""
     cols = ["step", "lam", "strain"]
     for face in MODES[bl.mode]:
         cols += [f"F_{face}_{a}" for a in _COMP]
@@ -370,8 +377,8 @@ def step_columns(bl):
              "frac_bending", "frac_torsion", "frac_membrane_nobridge", "frac_bending_nobridge",
              "frac_torsion_nobridge", "E_arc", "E_strip", "iterations", "residual", "seconds",
              "t_kernel_assembly", "t_solve", "converged_by", "factorisations", "negative_pivots",
-             "negative_pivots_max", "snap", "released_energy", "failed_tries", "failed_iterations",
-             "failed_seconds", "min_tangent_cos", "min_tangent_cos_patch", "max_strip_kink",
+             "negative_pivots_max", "shifted", "mixed", "mixed_redone", "snap", "released_energy", "failed_tries",
+             "failed_iterations", "failed_seconds", "min_tangent_cos", "min_tangent_cos_patch", "max_strip_kink",
              "max_strip_kink_patch", "min_stretch", "min_stretch_patch"]
     return cols
 
@@ -410,8 +417,8 @@ def step_row(bl, problem, res):
                t_solve=res.timings.get("solve", 0.0), converged_by=res.timings.get("criterion", ""),
                released_energy=res.timings.get("released", 0.0),
                **{k: res.timings.get(k, 0) for k in ("factorisations", "negative_pivots", "negative_pivots_max",
-                                                      "snap", "failed_tries", "failed_iterations",
-                                                      "failed_seconds")})
+                                                      "shifted", "mixed", "mixed_redone", "snap", "failed_tries",
+                                                      "failed_iterations", "failed_seconds")})
     turn = res.timings.get("tangent_reversal")
     row["min_tangent_cos"], row["min_tangent_cos_patch"] = problem.tangent_reversal(res.U) if turn is None else turn
     row["max_strip_kink"], row["max_strip_kink_patch"] = problem.strip_kink(res.U)

@@ -794,8 +794,12 @@ def _direct_solver(comm, A, prefix, symmetric=True, factor="mumps"):
     defaults = {"mat_mumps_icntl_14": 100,  # MUMPS workspace margin in % of its estimate (MUMPS's default 20):
                 # on 2 ranks a 242k-DOF network overflowed it (INFOG(1) = -9, numerical pivoting needs more)
                 "mat_mumps_icntl_24": 1,  # null-pivot detection: PETSc's MatGetInertia for MUMPS requires it
-                "mat_mumps_icntl_13": 1}  # the root front factorised without ScaLAPACK: the inertia of
-    for key, value in defaults.items():  # the whole matrix, also in parallel
+                "mat_mumps_icntl_13": 1,  # the root front factorised without ScaLAPACK: the inertia of
+                # the whole matrix, also in parallel
+                "mat_mumps_cntl_1": 1e-3}  # the threshold of the numerical pivoting, 1e-3 instead of
+    # MUMPS's 1e-2: at 1e-2 a 242k-DOF network's tangent (scaled by MUMPS) delayed ~14 000 pivots and took
+    # 2.5x the flops; at 1e-3 ~750, the same inertia and backward errors (docs/performance.md)
+    for key, value in defaults.items():
         if not opts.hasName(prefix + key):
             opts.setValue(prefix + key, value)
     ksp = PETSc.KSP().create(comm)

@@ -78,16 +78,16 @@ class RunWriter:
         self._table.append(row)
 
 
-_TIMING_COUNTS = ("factorisations", "negative_pivots", "negative_pivots_max", "snap", "failed_tries",
-                  "failed_iterations")
+_TIMING_COUNTS = ("factorisations", "negative_pivots", "negative_pivots_max", "shifted", "mixed", "mixed_redone",
+                  "snap", "failed_tries", "failed_iterations")
 
 
 def write_step(checkpoint, result, problem):
     """Store the converged StepResult ``result`` of a run of ``problem`` in ``checkpoint`` (an
     :class:`~isofin_fx.io.Checkpoint`): U, λ, step, the fields :func:`restart` needs to rebuild it, the
     end moments' angles, and of ``timings`` the test that ended it (``criterion``), the seconds in kernels +
-    assembly and in solves, the counts of :data:`_TIMING_COUNTS` (factorisations, negative pivots, snap-through,
-    failed attempts before it), ``released`` and ``failed_seconds``.  Returns the file's path."""
+    assembly and in solves, the counts of :data:`_TIMING_COUNTS` (factorisations, negative pivots, shifted
+    iterations, mixed-tangent evaluations and their re-evaluations, snap-through, failed attempts before it), ``released`` and ``failed_seconds``.  Returns the file's path."""
     tim = result.timings
     return checkpoint.write(
         result.step, result.lam, result.U,
@@ -105,7 +105,7 @@ def _timings(c):
     if "criterion" in c:
         out.update(criterion=str(c["criterion"]), kernel_assembly=float(c["t_kernel_assembly"]),
                    solve=float(c["t_solve"]), released=float(c["released"]), failed_seconds=float(c["failed_seconds"]),
-                   **{k: int(c[k]) for k in _TIMING_COUNTS})
+                   **{k: int(c[k]) for k in _TIMING_COUNTS if k in c})  # (older checkpoints lack some)
     return out
 
 

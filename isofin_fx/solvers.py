@@ -218,23 +218,30 @@ def _energy_tests(problem, out, rn, noise, p, e0, opt, it, first_e):
 
 
 _MIXED_TAIL = 1e-7  # a step's free Newton trials take the mixed tangent while |gᵀp| > this × the first |gᵀp|
-_DELTA_0 = 1e-10    # first inertia-correction shift δ (× each DOF's stiffness, Problem.shift_scale)
+_DELTA_0 = 1e-4     # the first inertia-correction shift δ (× each DOF's stiffness, Problem.shift_scale) while
+                    # none is known (IPOPT's first_hessian_perturbation)
+_DELTA_MIN = 1e-20  # the smallest shift tried (IPOPT's min_hessian_perturbation)
 _DELTA_MAX = 1e6    # a shift beyond this means no descent is possible
 
 
 def _corrected_step(problem, g, memory, correct=True, give_up=False):
     """The step p of (K + δS) p = −g (S of :meth:`Problem.shift`) with δ = 0 if K is positive definite, else
-    the smallest δ of the sequence δ₀ = max(memory/3, _DELTA_0), 8ⁱδ₀ (100ⁱδ₀ while no shift is known) that
-    makes K + δS positive definite: the inertia correction of Wächter & Biegler (2006, §3.1), read from the
+    the smallest δ of the sequence δ₀ = max(memory/3, _DELTA_MIN), 8ⁱδ₀ (while no shift is known, memory = 0:
+    δ₀ = _DELTA_0, 100ⁱδ₀) that makes K + δS positive definite: the inertia correction of Wächter & Biegler
+    (2006, §3.1, Algorithm IC with their constants δ̄₀ = 1e-4, δ_min = 1e-20, κ⁻ = 1/3, κ⁺ = 8, κ̄⁺ = 100).
+    The floor must lie below the soft modes' eigenvalues (those of a network's floppy clusters are ~1e-13 of
+    their DOFs' stiffness): a shift above them damps their Newton steps to gradient steps.  Read from the
     LDLᵀ factorisation's pivots (``correct=False``: Newton's step, δ = 0 whatever the inertia; −1 negative
-    pivots for an unsymmetric tangent, which has none).  Returns (p, δ, negative pivots of K itself,
-    factorisations)."""
+    pivots for an unsymmetric tangent, which has none).  A zero pivot counts as a negative one: K is not
+    positive definite.  Returns (p, δ, non-positive pivots of K itself, factorisations)."""
     delta, n, neg0 = 0.0, 0, None
     while True:
         if delta > 0:
             problem.shift(delta)
         inertia = problem.factorise(inertia=correct or problem.symmetric)
-        neg = -1 if inertia is None else inertia[0]  # (−1: an unsymmetric tangent has no inertia)
+        # non-positive pivots (a zero pivot: K is singular, and the solve with it meaningless); −1 for an
+        # unsymmetric tangent, which has no inertia
+        neg = -1 if inertia is None else inertia[0] + inertia[1]
         n += 1
         neg0 = neg if neg0 is None else neg0
         if neg == 0 or not correct:
@@ -244,7 +251,8 @@ def _corrected_step(problem, g, memory, correct=True, give_up=False):
         if delta >= _DELTA_MAX:
             raise FloatingPointError(f"the Hessian stays indefinite up to the shift {delta:.1e} × its "
                                      "diagonal")
-        delta = (max(memory / 3, _DELTA_0) if delta == 0 else (8 if memory else 100) * delta)
+        delta = ((max(memory / 3, _DELTA_MIN) if memory else _DELTA_0) if delta == 0
+                 else (8 if memory else 100) * delta)
 
 
 def _negative_curvature(problem, S, delta, n_iter=8):
@@ -256,11 +264,11 @@ def _negative_curvature(problem, S, delta, n_iter=8):
     m < −μ₁; bisection on log m, Parlett 1998, §3.3); the rate is then ≤ 0.25 (μ₂ ≥ 0).  Returns (v, vᵀKv,
     factorisations) with vᵀSv = 1, or (None, 0, factorisations) if no negative curvature was found."""
     lo, hi, last, n = 0.0, delta, delta, 0  # (K + δS is factorised on entry)
-    while hi > 1.25 * lo and hi > _DELTA_0 and n < 12:
+    while hi > 1.25 * lo and hi > _DELTA_MIN and n < 12:
         last = m = math.sqrt(lo * hi) if lo > 0 else hi / 8
         problem.shift(m)
         n += 1
-        if problem.factorise()[0]:
+        if sum(problem.factorise()):  # (a zero pivot: m = −μ₁ to round-off)
             lo = m
         else:
             hi = m

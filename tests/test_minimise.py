@@ -204,6 +204,36 @@ def test_inertia_of_the_ldlt_factorisation_counts_the_negative_eigenvalues(times
 
 
 
+class _Pivots:
+    """A 'problem' whose factorisation reports the inertia ``inertia0`` (negative, zero pivots) unshifted and
+    none once shifted; K = I (+ δ I)."""
+
+    symmetric = True
+
+    def __init__(self, inertia0):
+        self.inertia0, self.delta = inertia0, 0.0
+
+    def shift(self, delta):
+        self.delta = delta
+
+    def factorise(self, inertia=True):
+        return self.inertia0 if self.delta == 0 else (0, 0)
+
+    def solve_linear(self, rhs):
+        return rhs / (1.0 + self.delta)
+
+
+@pytest.mark.parametrize("inertia0, delta, neg0", [((0, 0), 0.0, 0), ((0, 1), 1e-4, 1), ((2, 1), 1e-4, 3)])
+def test_a_zero_pivot_counts_as_not_positive_definite(inertia0, delta, neg0):
+    """The inertia correction shifts K when its factorisation shows a zero pivot (MUMPS's null-pivot
+    detection: K singular to round-off, the solve with it meaningless) as when it shows a negative one: the
+    first shift δ₀ = 1e-4 (no shift known yet), the pivots counted as non-positive; a positive definite K
+    is not shifted (one factorisation)."""
+    from isofin_fx.solvers import _corrected_step
+    p, d, n0, nf = _corrected_step(_Pivots(inertia0), np.ones(3), 0.0)
+    assert d == delta and n0 == neg0 and nf == (1 if delta == 0 else 2)
+    assert p == pytest.approx(np.ones(3) / (1 + delta), rel=1e-15)
+
 class _Line:
     """A one-DOF 'problem' for the line search: Π(u) = ½ a u² − b u (minimiser u* = b/a); counts the
     evaluations by order."""
@@ -284,3 +314,42 @@ def test_the_mixed_tangent_reaches_the_same_stable_states_certified_by_the_hessi
     res = runs[True].results[-1]
     P.evaluate(res.U, res.lam, order=2)
     assert P.factorise() == (0, 0)
+
+
+def test_mumps_with_its_pivot_threshold_counts_the_negative_pivots_of_a_compressed_network_as_petsc(monkeypatch):
+    """A 15-seed network (p = 3, h = 0.05, 2 148 free DOFs) compressed uniformly by 2 %: its fibres are past
+    their Euler loads, so its tangent has negative eigenvalues (647).  MUMPS's LDLᵀ with the production pivot
+    threshold (CNTL(1) = 1e-3, Problem's default), MUMPS's with its own threshold (1e-2) and PETSc's sparse
+    Cholesky (no pivoting, another ordering: an independent factorisation) count the same negative pivots,
+    none zero,
+    and the residual ‖K x − b‖ of MUMPS's solve is within 10× that of PETSc's and of MUMPS's with its own
+    threshold (~1e-8 ‖b‖ each: the tangent's stiffness contrast is ~1e10)."""
+    from petsc4py import PETSc
+    import isofin_fx.problem as problem_module
+    from isofin_fx.boxload import box_scene
+    from isofin_fx.junctions import build_model
+    from isofin_fx.network import voronoi_network
+
+    nm = build_model(voronoi_network(15, 2), radius=1e-3, degree=3, h=0.05)
+    counts, residuals = {}, {}
+    for factor, threshold in (("petsc", None), ("mumps", None), ("mumps", 1e-2)):
+        monkeypatch.setattr(problem_module, "_PETSC_CHOLESKY_MAX", 10**9 if factor == "petsc" else 0)
+        prefix = f"t{factor}{threshold or ''}_"
+        if threshold:
+            PETSc.Options().setValue(prefix + "mat_mumps_cntl_1", threshold)
+        pb = Problem(box_scene(nm, "BIAX", 0.5).scene, prefix=prefix)
+        assert pb.factor == factor
+        key = (factor, threshold)
+        U = np.zeros((pb.n_nodes, 4))
+        U[:, :3] = -0.02 * (pb.scene.model.X - pb.scene.model.X.mean(axis=0))
+        pb.evaluate(U, 0.0, order=2)
+        counts[key] = pb.factorise()
+        b = np.zeros(pb.n_dofs)
+        b[pb.free] = np.sin(np.arange(len(pb.free)))
+        x = pb.solve_linear(b)  # (zero on the constrained DOFs)
+        pb.evaluate(U, 0.0, order=2)  # the tangent again, without the constraints applied
+        residuals[key] = np.linalg.norm((pb.tangent_times(x) - b)[pb.free]) / np.linalg.norm(b)
+        pb.close()
+    neg, zero = counts["petsc", None]
+    assert neg > 0 and zero == 0 and len(set(counts.values())) == 1
+    assert residuals["mumps", None] < 10 * min(residuals["petsc", None], residuals["mumps", 1e-2])
