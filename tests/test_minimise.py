@@ -334,7 +334,7 @@ def test_mumps_with_its_pivot_threshold_counts_the_negative_pivots_of_a_compress
     counts, residuals = {}, {}
     for factor, threshold in (("petsc", None), ("mumps", None), ("mumps", 1e-2)):
         monkeypatch.setattr(problem_module, "_PETSC_CHOLESKY_MAX", 10**9 if factor == "petsc" else 0)
-        prefix = f"t{factor}{threshold or ''}_"
+        prefix = f"threshold_{factor}_{'own' if threshold else 'default'}_"
         if threshold:
             PETSc.Options().setValue(prefix + "mat_mumps_cntl_1", threshold)
         pb = Problem(box_scene(nm, "BIAX", 0.5).scene, prefix=prefix)
@@ -344,6 +344,8 @@ def test_mumps_with_its_pivot_threshold_counts_the_negative_pivots_of_a_compress
         U[:, :3] = -0.02 * (pb.scene.model.X - pb.scene.model.X.mean(axis=0))
         pb.evaluate(U, 0.0, order=2)
         counts[key] = pb.factorise()
+        if factor == "mumps":  # the threshold MUMPS factorised with
+            assert pb.ksp.getPC().getFactorMatrix().getMumpsCntl(1) == pytest.approx(threshold or 1e-3)
         b = np.zeros(pb.n_dofs)
         b[pb.free] = np.sin(np.arange(len(pb.free)))
         x = pb.solve_linear(b)  # (zero on the constrained DOFs)
