@@ -87,7 +87,8 @@ def write_step(checkpoint, result, problem):
     :class:`~isofin_fx.io.Checkpoint`): U, λ, step, the fields :func:`restart` needs to rebuild it, the
     end moments' angles, and of ``timings`` the test that ended it (``criterion``), the seconds in kernels +
     assembly and in solves, the counts of :data:`_TIMING_COUNTS` (factorisations, negative pivots, shifted
-    iterations, mixed-tangent evaluations and their re-evaluations, snap-through, failed attempts before it), ``released`` and ``failed_seconds``.  Returns the file's path."""
+    iterations, mixed-tangent evaluations and their re-evaluations, snap-through, failed attempts before
+    it), ``released`` and ``failed_seconds``.  Returns the file's path."""
     tim = result.timings
     return checkpoint.write(
         result.step, result.lam, result.U,

@@ -124,12 +124,12 @@ class StepResult:
     (by role and term, see Problem.energy_by_role), external potential, internal force vector, wall time,
     and ``timings``: seconds in ``kernel_assembly``, ``solve``, ``noise``; ``criterion``: the test that ended
     the step; ``factorisations``, ``line_search`` (backtracks), ``negative_pivots`` (of the Hessian's
-    LDLᵀ factorisation at the accepted state: 0, a stable equilibrium, by construction),
-    ``negative_pivots_max`` (the most met on the step's iterates), ``shifted`` (iterations whose step needed an
-    inertia correction), ``mixed`` (evaluations with the mixed-integration-point tangent), ``mixed_redone``
-    (states evaluated again with the Hessian: a mixed tangent with a negative pivot, or a state that could
-    end the step); from :func:`solve` also ``released`` (energy the step released: the work of the prescribed displacements and loads,
-    trapezoidal, minus the change of stored energy — O(Δλ³) on a smooth stable path, the energy of the jump
+    LDLᵀ factorisation at the accepted state, zero pivots counted too: 0, a stable equilibrium, by
+    construction), ``negative_pivots_max`` (the most met on the step's iterates), ``shifted`` (iterations
+    whose step needed an inertia correction), ``mixed`` (evaluations with the mixed-integration-point
+    tangent), ``mixed_redone`` (states evaluated again with the Hessian: a mixed tangent with a negative
+    pivot, or a state that could end the step); from :func:`solve` also ``released`` (energy the step
+    released: the work of the prescribed displacements and loads, trapezoidal, minus the change of stored energy — O(Δλ³) on a smooth stable path, the energy of the jump
     at a snap-through), ``snap`` (1 where the step lost stability on the way: negative pivots met and energy
     released beyond 1e-8 of the stored energy), ``tangent_reversal``: Problem.tangent_reversal before the
     frames were rebased; ``rebased``: Gauss points rebased after the step; ``failed_tries``,
@@ -228,7 +228,8 @@ def _corrected_step(problem, g, memory, correct=True, give_up=False):
     """The step p of (K + δS) p = −g (S of :meth:`Problem.shift`) with δ = 0 if K is positive definite, else
     the smallest δ of the sequence δ₀ = max(memory/3, _DELTA_MIN), 8ⁱδ₀ (while no shift is known, memory = 0:
     δ₀ = _DELTA_0, 100ⁱδ₀) that makes K + δS positive definite: the inertia correction of Wächter & Biegler
-    (2006, §3.1, Algorithm IC with their constants δ̄₀ = 1e-4, δ_min = 1e-20, κ⁻ = 1/3, κ⁺ = 8, κ̄⁺ = 100).
+    (2006, §3.1, Algorithm IC with their constants δ̄₀ = 1e-4, δ_min = 1e-20, κ⁻ = 1/3, κ⁺ = 8,
+    κ̄⁺ = 100).
     The floor must lie below the soft modes' eigenvalues (those of a network's floppy clusters are ~1e-13 of
     their DOFs' stiffness): a shift above them damps their Newton steps to gradient steps.  Read from the
     LDLᵀ factorisation's pivots (``correct=False``: Newton's step, δ = 0 whatever the inertia; −1 negative
@@ -393,12 +394,14 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
         # to the reference at once: the inertia correction's step here would not be taken
         back = opt.stable and ref.U is not U
         out, p, delta, neg0 = newton_step(U, out, back)
+        tests = None  # the energy criterion's tests of (out, p), once computed
         if out["mixed"] and p is not None:  # (mixed: the energy criterion)
-            small, hit, _, tiny = _energy_tests(problem, out, rn, noise, p, e0, opt, it, first_e)
+            tests = small, hit, _, tiny = _energy_tests(problem, out, rn, noise, p, e0, opt, it, first_e)
             if small or tiny or (hit and low + 1 >= opt.noise_hits):  # a state that may be accepted is
                 out = evaluate(U)  # certified by the Hessian's own inertia
                 t["mixed_redone"] += 1
                 out, p, delta, neg0 = newton_step(U, out, back)
+                tests = None
         memory = delta if delta > 0 else memory
         t["negative_pivots"], t["negative_pivots_max"] = neg0, max(t["negative_pivots_max"], neg0)
         if p is None:  # back to the reference, a line-search step along its Newton step
@@ -408,7 +411,7 @@ def minimise(problem, U0, lam, opt, U_prev=None, history=None):
         t["shifted"] += delta > 0
         stable = neg0 == 0 or not opt.stable
         if energy:
-            small, hit, e, tiny = _energy_tests(problem, out, rn, noise, p, e0, opt, it, first_e)
+            small, hit, e, tiny = tests or _energy_tests(problem, out, rn, noise, p, e0, opt, it, first_e)
             low = low + 1 if hit else 0
             if e0 is None and it >= first_e:
                 e0 = e

@@ -203,7 +203,6 @@ def test_inertia_of_the_ldlt_factorisation_counts_the_negative_eigenvalues(times
     assert np.abs(x[free] - exact).max() <= 1e-9 * np.abs(exact).max()
 
 
-
 class _Pivots:
     """A 'problem' whose factorisation reports the inertia ``inertia0`` (negative, zero pivots) unshifted and
     none once shifted; K = I (+ δ I)."""
@@ -233,6 +232,7 @@ def test_a_zero_pivot_counts_as_not_positive_definite(inertia0, delta, neg0):
     p, d, n0, nf = _corrected_step(_Pivots(inertia0), np.ones(3), 0.0)
     assert d == delta and n0 == neg0 and nf == (1 if delta == 0 else 2)
     assert p == pytest.approx(np.ones(3) / (1 + delta), rel=1e-15)
+
 
 class _Line:
     """A one-DOF 'problem' for the line search: Π(u) = ½ a u² − b u (minimiser u* = b/a); counts the
@@ -321,9 +321,8 @@ def test_mumps_with_its_pivot_threshold_counts_the_negative_pivots_of_a_compress
     their Euler loads, so its tangent has negative eigenvalues (647).  MUMPS's LDLᵀ with the production pivot
     threshold (CNTL(1) = 1e-3, Problem's default), MUMPS's with its own threshold (1e-2) and PETSc's sparse
     Cholesky (no pivoting, another ordering: an independent factorisation) count the same negative pivots,
-    none zero,
-    and the residual ‖K x − b‖ of MUMPS's solve is within 10× that of PETSc's and of MUMPS's with its own
-    threshold (~1e-8 ‖b‖ each: the tangent's stiffness contrast is ~1e10)."""
+    none zero, and the residual ‖K x − b‖ of MUMPS's solve is within 10× that of PETSc's and of MUMPS's
+    with its own threshold (~1e-8 ‖b‖ each: the tangent's stiffness contrast is ~1e10)."""
     from petsc4py import PETSc
     import isofin_fx.problem as problem_module
     from isofin_fx.boxload import box_scene
@@ -352,6 +351,8 @@ def test_mumps_with_its_pivot_threshold_counts_the_negative_pivots_of_a_compress
         pb.evaluate(U, 0.0, order=2)  # the tangent again, without the constraints applied
         residuals[key] = np.linalg.norm((pb.tangent_times(x) - b)[pb.free]) / np.linalg.norm(b)
         pb.close()
+        if threshold:
+            PETSc.Options().delValue(prefix + "mat_mumps_cntl_1")
     neg, zero = counts["petsc", None]
     assert neg > 0 and zero == 0 and len(set(counts.values())) == 1
     assert residuals["mumps", None] < 10 * min(residuals["petsc", None], residuals["mumps", 1e-2])
