@@ -100,13 +100,15 @@ class Problem:
         self._moment_rank = self._block_ranks([(mo.prev, mo.end) for mo in scene.moments])
         self._couple_rank = self._block_ranks([c.nodes for c in self.couples])
         self._hold_rank = self._block_ranks([h.nodes for h in self.holds])
-        self._buffers = [dict(Ke=np.zeros((g.cells.shape[0],) + (self.bs * g.cells.shape[1],) * 2),
-                              Fe=np.zeros((g.cells.shape[0], self.bs * g.cells.shape[1])),
-                              En=np.zeros((g.cells.shape[0], 3)))
-                         for g in self.groups]
-        # each Gauss point's linearisation at the last evaluation with a residual (spatial kernel), for the
-        # mixed-integration-point tangent (evaluate(..., mixed=True))
-        self._lin = [np.zeros(g.wq.shape + (LIN,)) if self.dof_set == "spatial" else NO_LIN for g in self.groups]
+        # element buffers for this rank's elements of each group (layout.element_ranges)
+        n_el = [hi - lo for lo, hi in self.layout.element_ranges[:len(self.groups)]]
+        self._buffers = [dict(Ke=np.zeros((n,) + (self.bs * g.cells.shape[1],) * 2),
+                              Fe=np.zeros((n, self.bs * g.cells.shape[1])), En=np.zeros((n, 3)))
+                         for n, g in zip(n_el, self.groups)]
+        # each of this rank's Gauss points' linearisation at the last evaluation with a residual (spatial
+        # kernel), for the mixed-integration-point tangent (evaluate(..., mixed=True))
+        self._lin = [np.zeros((n,) + g.wq.shape[1:] + (LIN,)) if self.dof_set == "spatial" else NO_LIN
+                     for n, g in zip(n_el, self.groups)]
         # seconds in kernels and assembly (per evaluate), solve_linear (of which ``factor``: constraints +
         # factorisation), and the call counts
         self.timings = dict(kernel=0.0, assembly=0.0, evaluations=0, solve=0.0, solves=0, factor=0.0,
@@ -316,10 +318,9 @@ class Problem:
         for k, (g, buf) in enumerate(zip(self.groups, self._buffers)):
             lo, hi = self.layout.element_ranges[k]
             sl = slice(lo, hi)
-            Ke, Fe, En = buf["Ke"][sl], buf["Fe"][sl], buf["En"][sl]
+            Ke, Fe, En = buf["Ke"], buf["Fe"], buf["En"]
             t0 = time.perf_counter()
-            lin = self._lin[k][sl] if len(self._lin[k]) else NO_LIN
-            self._kernel(g, sl, U, order, Ke, Fe, En, lin=lin, mixed=mixed)
+            self._kernel(g, sl, U, order, Ke, Fe, En, lin=self._lin[k], mixed=mixed)
             t_kernel += time.perf_counter() - t0
             for term in range(3):
                 energy[:, term] += np.bincount(g.role[sl], En[:, term], len(ROLES))
@@ -388,7 +389,7 @@ class Problem:
         for k, (g, buf) in enumerate(zip(self.groups, self._buffers)):
             lo, hi = self.layout.element_ranges[k]
             sl = slice(lo, hi)
-            Ke, Fe, En = buf["Ke"][sl], buf["Fe"][sl], buf["En"][sl]
+            Ke, Fe, En = buf["Ke"], buf["Fe"], buf["En"]
             idx = (g.cells[sl, :, None] * self.bs + np.arange(self.bs)).reshape(hi - lo,
                                                                                 self.bs * g.cells.shape[1])
             de = u[idx]

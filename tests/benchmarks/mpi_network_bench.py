@@ -5,9 +5,10 @@ Usage: [mpirun -n N python -m mpi4py] tests/benchmarks/mpi_network_bench.py OUT.
 The network is ``voronoi_network`` at the density of meshes/voronoi60_seed1 (60 seeds in the unit box give
 ~310 fibres) scaled up in volume: n_seeds = 60·N_FIBRES/310 in a cube of side (n_seeds/60)^(1/3), so fibre
 lengths, elements per fibre and DOFs per fibre stay those of the paper-sized network (φ = 0.75 %).  Larger
-boxes lose fewer fibres at their faces, so the count comes out up to ~1.3× N_FIBRES (the JSON has the actual
-count and DOFs).  BIAX to
-STRAIN (default 1 %) in N_STEPS (default 2) with the production Newton settings (NewtonOptions.for_networks).
+boxes lose fewer fibres at their faces, so the count comes out up to ~1.4× N_FIBRES (the JSON has the actual
+count and DOFs): N_FIBRES = 2250 gives 435 seeds, 3 025 fibres and 179 536 DOFs (the 3000-fibre network of
+docs/performance.md), 3000 gives 581 seeds, 4 096 fibres and 242 232 DOFs.  BIAX to STRAIN (default 1 %) in
+N_STEPS (default 2) with the production Newton settings (NewtonOptions.for_networks).
 Rank 0 writes a JSON dict (times in seconds, memory in MB: peak RSS per rank); the step table goes to
 OUT/biaxial.csv (OUT = OUT.json without its suffix), the state of every step to OUT/biaxial.checkpoint/, and a
 progress line per step to stdout as the run goes; ``restart`` continues the run from that checkpoint (on any
