@@ -129,9 +129,10 @@ class StepResult:
     whose step needed an inertia correction), ``mixed`` (evaluations with the mixed-integration-point
     tangent), ``mixed_redone`` (states evaluated again with the Hessian: a mixed tangent with a negative
     pivot, or a state that could end the step); from :func:`solve` also ``released`` (energy the step
-    released: the work of the prescribed displacements and loads, trapezoidal, minus the change of stored energy — O(Δλ³) on a smooth stable path, the energy of the jump
-    at a snap-through), ``snap`` (1 where the step lost stability on the way: negative pivots met and energy
-    released beyond 1e-8 of the stored energy), ``tangent_reversal``: Problem.tangent_reversal before the
+    released: the work of the prescribed displacements and loads, trapezoidal, minus the change of stored
+    energy — O(Δλ³) on a smooth stable path, the energy of the jump at a snap-through), ``snap`` (1 where
+    the step lost stability on the way: negative pivots met and energy released beyond 1e-8 of the stored
+    energy), ``tangent_reversal``: Problem.tangent_reversal before the
     frames were rebased; ``rebased``: Gauss points rebased after the step; ``failed_tries``,
     ``failed_iterations``, ``failed_seconds``, ``failed_errors``: the attempts at larger increments that
     failed on the way to this step (cut back), their iterations, wall time and messages; ``seconds`` is the

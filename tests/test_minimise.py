@@ -316,7 +316,8 @@ def test_the_mixed_tangent_reaches_the_same_stable_states_certified_by_the_hessi
     assert P.factorise() == (0, 0)
 
 
-def test_mumps_with_its_pivot_threshold_counts_the_negative_pivots_of_a_compressed_network_as_petsc(monkeypatch):
+def test_mumps_with_its_pivot_threshold_counts_the_negative_pivots_of_a_compressed_network_as_petsc(monkeypatch,
+                                                                                                      request):
     """A 15-seed network (p = 3, h = 0.05, 2 148 free DOFs) compressed uniformly by 2 %: its fibres are past
     their Euler loads, so its tangent has negative eigenvalues (647).  MUMPS's LDLᵀ with the production pivot
     threshold (CNTL(1) = 1e-3, Problem's default), MUMPS's with its own threshold (1e-2) and PETSc's sparse
@@ -336,6 +337,7 @@ def test_mumps_with_its_pivot_threshold_counts_the_negative_pivots_of_a_compress
         prefix = f"threshold_{factor}_{'own' if threshold else 'default'}_"
         if threshold:
             PETSc.Options().setValue(prefix + "mat_mumps_cntl_1", threshold)
+            request.addfinalizer(lambda key=prefix + "mat_mumps_cntl_1": PETSc.Options().delValue(key))
         pb = Problem(box_scene(nm, "BIAX", 0.5).scene, prefix=prefix)
         assert pb.factor == factor
         key = (factor, threshold)
@@ -351,8 +353,6 @@ def test_mumps_with_its_pivot_threshold_counts_the_negative_pivots_of_a_compress
         pb.evaluate(U, 0.0, order=2)  # the tangent again, without the constraints applied
         residuals[key] = np.linalg.norm((pb.tangent_times(x) - b)[pb.free]) / np.linalg.norm(b)
         pb.close()
-        if threshold:
-            PETSc.Options().delValue(prefix + "mat_mumps_cntl_1")
     neg, zero = counts["petsc", None]
     assert neg > 0 and zero == 0 and len(set(counts.values())) == 1
     assert residuals["mumps", None] < 10 * min(residuals["petsc", None], residuals["mumps", 1e-2])
